@@ -1,0 +1,174 @@
+"""Base classes and validation helpers shared by every schema module.
+
+Two kinds of Struct, following the wire contract (WIRE.md):
+
+* :class:`Strict` for standard ROS types and everything a client sends (commands,
+  requests, goals). Unknown fields are rejected, so a typo never silently does nothing.
+* :class:`Lenient` for what the robot sends in its own custom types (states, responses,
+  results, feedback). Readers ignore fields they do not know, so the server can add
+  fields without breaking old clients.
+
+Schema evolution rules: a field is never renamed, retyped or removed; a new field is
+appended with a default; a Lenient type may gain fields in a minor version, a Strict
+type only with a contract version bump (``CONTRACT_VERSION`` in ``schemas.gateway``).
+
+Command-level rules (ranges, lengths, enums, unit quaternions) live in each command's
+``__post_init__``, which msgspec runs both when a message is decoded and when it is
+constructed in Python, and raise :class:`CommandError` naming the field and the rule.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TypeVar
+from collections.abc import Callable, Iterable, Sequence
+
+import msgspec
+
+PI = math.pi
+QUAT_TOLERANCE = 1e-3
+
+
+class CommandError(ValueError):
+    """A command or request broke a rule of the interface.
+
+    ``field`` is the dotted path of the offending field (``target``,
+    ``pose.orientation``, ``position[3]``); ``code`` is a short machine-readable word.
+    """
+
+    def __init__(self, field: str, rule: str, code: str = "invalid_value") -> None:
+        self.field = field
+        self.rule = rule
+        self.code = code
+        super().__init__(f"{field}: {rule}" if field else rule)
+
+
+class Strict(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """A standard ROS type, or a message a client sends: unknown fields are errors."""
+
+
+class Lenient(msgspec.Struct, kw_only=True):
+    """A custom type the robot sends: unknown fields are ignored by readers."""
+
+
+def check_finite(field: str, values: Iterable[float]) -> None:
+    for i, v in enumerate(values):
+        if not math.isfinite(v):
+            raise CommandError(f"{field}[{i}]", f"must be a finite number, got {v}", "not_finite")
+
+
+def check_finite_scalar(field: str, value: float) -> None:
+    if not math.isfinite(value):
+        raise CommandError(field, f"must be a finite number, got {value}", "not_finite")
+
+
+def check_range(field: str, values: Sequence[float], lo: float, hi: float, unit: str = "") -> None:
+    check_finite(field, values)
+    for i, v in enumerate(values):
+        if not lo <= v <= hi:
+            u = f" {unit}" if unit else ""
+            raise CommandError(
+                f"{field}[{i}]", f"{v}{u} is out of range [{lo:g}, {hi:g}]{u}", "out_of_range"
+            )
+
+
+def check_scalar_range(field: str, value: float, lo: float, hi: float, unit: str = "") -> None:
+    check_finite_scalar(field, value)
+    if not lo <= value <= hi:
+        u = f" {unit}" if unit else ""
+        raise CommandError(field, f"{value}{u} is out of range [{lo:g}, {hi:g}]{u}", "out_of_range")
+
+
+def check_length(field: str, values: Sequence[object], allowed: Iterable[int], why: str) -> None:
+    allowed = tuple(allowed)
+    if len(values) not in allowed:
+        want = " or ".join(str(n) for n in allowed)
+        raise CommandError(field, f"{why} needs {want} values, got {len(values)}", "bad_length")
+
+
+def check_unit_quaternion(field: str, q: Sequence[float]) -> None:
+    """A quaternion is accepted when finite and of norm 1 within ``QUAT_TOLERANCE``."""
+    check_finite(field, q)
+    norm = math.sqrt(sum(c * c for c in q))
+    if abs(norm - 1.0) > QUAT_TOLERANCE:
+        raise CommandError(
+            field,
+            f"quaternion must have unit norm (within {QUAT_TOLERANCE:g}), got norm {norm:.6g}",
+            "not_unit_quaternion",
+        )
+
+
+def check_enum(field: str, value: object, allowed: Sequence[object]) -> None:
+    if value not in allowed:
+        options = ", ".join(repr(a) for a in allowed)
+        raise CommandError(field, f"{value!r} is not one of {options}", "bad_enum")
+
+
+def normalised(q: Sequence[float]) -> tuple[float, ...]:
+    n = math.sqrt(sum(c * c for c in q))
+    return tuple(c / n for c in q)
+
+
+# --- registry of ROS type names -> Structs, filled by the domain modules on import ---
+
+S = type[msgspec.Struct]
+T = TypeVar("T", bound=msgspec.Struct)
+
+
+class ServiceType(msgspec.Struct, frozen=True):
+    """A ROS service type: its full name and the Structs of its request and response."""
+
+    name: str
+    Request: S
+    Response: S
+
+
+class ActionType(msgspec.Struct, frozen=True):
+    """A ROS action type: its full name and the Structs of its goal, result and feedback."""
+
+    name: str
+    Goal: S
+    Result: S
+    Feedback: S
+
+
+MESSAGES: dict[str, S] = {}
+SERVICES: dict[str, ServiceType] = {}
+ACTIONS: dict[str, ActionType] = {}
+#: Structs by their Python name, for the catalog's ``command`` column.
+STRUCTS: dict[str, S] = {}
+
+
+def message(name: str) -> Callable[[type[T]], type[T]]:
+    """Register a Struct as the ROS message type ``name`` (``pkg/msg/Name``)."""
+
+    def deco(cls: type[T]) -> type[T]:
+        if name in MESSAGES:
+            raise ValueError(f"message type {name} registered twice")
+        MESSAGES[name] = cls
+        STRUCTS[cls.__name__] = cls
+        return cls
+
+    return deco
+
+
+def struct(cls: type[T]) -> type[T]:
+    """Register a Struct by its Python name only (command variants of standard types)."""
+    STRUCTS[cls.__name__] = cls
+    return cls
+
+
+def service(name: str, request: S, response: S) -> ServiceType:
+    t = ServiceType(name, request, response)
+    SERVICES[name] = t
+    STRUCTS[request.__name__] = request
+    STRUCTS[response.__name__] = response
+    return t
+
+
+def action(name: str, goal: S, result: S, feedback: S) -> ActionType:
+    t = ActionType(name, goal, result, feedback)
+    ACTIONS[name] = t
+    for c in (goal, result, feedback):
+        STRUCTS[c.__name__] = c
+    return t

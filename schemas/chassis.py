@@ -1,0 +1,120 @@
+"""Section 4 of the document, motion parts: velocity, swerve modules, odometry, poses."""
+
+from __future__ import annotations
+
+import math
+from typing import Final
+
+import msgspec
+
+from ._base import (
+    CommandError,
+    Lenient,
+    Strict,
+    check_finite_scalar,
+    check_length,
+    check_range,
+    check_scalar_range,
+    message,
+    struct,
+)
+from .geometry import Pose, PoseStamped, PoseWithCovariance, Twist, TwistWithCovariance, check_pose
+from .std import Header
+
+LINEAR_RANGE: Final = (-1.0, 1.0)  # m/s
+ANGULAR_RANGE: Final = (-1.0, 1.0)  # rad/s
+STEER_RANGE: Final = (-math.pi / 2, math.pi / 2)  # rad
+WHEEL_SPEED_RANGE: Final = (-1.0, 1.0)  # m/s
+MODULES: Final = ("LF", "RF", "LB", "RB")
+
+
+@struct
+class VelocityCommand(Twist):
+    """``/control/cmd_vel``: a geometry_msgs/Twist with ``linear.x`` in [-1, 1] m/s and
+    ``angular.z`` in [-1, 1] rad/s; the other four components must be 0."""
+
+    def __post_init__(self) -> None:
+        check_scalar_range("linear.x", self.linear.x, *LINEAR_RANGE, "m/s")
+        check_scalar_range("angular.z", self.angular.z, *ANGULAR_RANGE, "rad/s")
+        for f, v in (("linear.y", self.linear.y), ("linear.z", self.linear.z),
+                     ("angular.x", self.angular.x), ("angular.y", self.angular.y)):
+            check_finite_scalar(f, v)
+            if v != 0.0:
+                raise CommandError(f, "must be 0: the base takes linear.x and angular.z only",
+                                   "not_allowed")
+
+
+@message("robot_interfaces/msg/OmniChassis")
+class OmniChassis(Strict):
+    """Swerve modules in the order LF, RF, LB, RB: ``position`` steering angle in
+    [-pi/2, pi/2] rad, ``speed`` wheel speed in [-1, 1] m/s. Used by the feedback
+    ``/feedback/omni_chassis_motors`` and, checked, by the command ``/control/omni_chassis``."""
+
+    header: Header = msgspec.field(default_factory=Header)
+    position: list[float] = msgspec.field(default_factory=list)
+    speed: list[float] = msgspec.field(default_factory=list)
+
+
+@struct
+class OmniChassisCommand(OmniChassis):
+    """``/control/omni_chassis``: 4 steering angles and 4 wheel speeds, in range."""
+
+    def __post_init__(self) -> None:
+        check_length("position", self.position, (4,), "LF, RF, LB, RB steering")
+        check_length("speed", self.speed, (4,), "LF, RF, LB, RB speed")
+        check_range("position", self.position, *STEER_RANGE, "rad")
+        check_range("speed", self.speed, *WHEEL_SPEED_RANGE, "m/s")
+
+
+@message("nav_msgs/msg/Odometry")
+class Odometry(Strict):
+    """Wheel odometry: ``header.frame_id`` "odom", ``child_frame_id`` "base_footprint";
+    twist in the child frame (linear.x in [-1, 1] m/s, angular.z in [-1, 1] rad/s)."""
+
+    header: Header = msgspec.field(default_factory=Header)
+    child_frame_id: str = ""
+    pose: PoseWithCovariance = msgspec.field(default_factory=PoseWithCovariance)
+    twist: TwistWithCovariance = msgspec.field(default_factory=TwistWithCovariance)
+
+
+def check_planar_pose(field: str, pose: Pose) -> None:
+    """A base pose: finite, unit quaternion, on the floor (z = 0) and upright (a rotation
+    about z only: qx = qy = 0 within the quaternion tolerance)."""
+    check_pose(field, pose)
+    if pose.position.z != 0.0:
+        raise CommandError(f"{field}.position.z", "must be 0: the base moves on the floor",
+                           "not_allowed")
+    q = pose.orientation
+    if abs(q.x) > 1e-3 or abs(q.y) > 1e-3:
+        raise CommandError(f"{field}.orientation", "must be a rotation about z only (x = y = 0)",
+                           "not_allowed")
+
+
+@struct
+class NavGoal(PoseStamped):
+    """``/control/nav2_pose``: a goal in the ``map`` frame (``header.frame_id`` "map" or
+    empty), planar, with a unit quaternion."""
+
+    def __post_init__(self) -> None:
+        if self.header.frame_id not in ("", "map"):
+            raise CommandError("header.frame_id", f"goals are in the map frame (\"map\" or \"\"), "
+                               f"got {self.header.frame_id!r}", "bad_value")
+        check_planar_pose("pose", self.pose)
+
+
+@struct
+class RelativeGoal(PoseStamped):
+    """``/control/ctrl_pose``: a planar pose relative to the current base pose (straight
+    lines and turns in place, no avoidance)."""
+
+    def __post_init__(self) -> None:
+        check_planar_pose("pose", self.pose)
+
+
+
+
+def check_covariance(field: str, cov: list[float]) -> None:
+    check_length(field, cov, (36,), "a 6x6 covariance")
+    check_range(field, cov, -1e9, 1e9)
+
+

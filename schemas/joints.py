@@ -1,0 +1,67 @@
+"""Section 1 of the document: the 20 joints and low-level joint position control."""
+
+from __future__ import annotations
+
+from ._base import PI, CommandError, check_finite, struct
+from .sensors import JointState
+
+#: The 20 joints in feedback order, which is also the WholeBody order.
+JOINT_NAMES: tuple[str, ...] = (
+    "ANKLE", "KNEE", "BUTTOCK", "WAIST", "NECK1", "NECK2",
+    *(f"LEFT_J{i}" for i in range(1, 8)),
+    *(f"RIGHT_J{i}" for i in range(1, 8)),
+)  # fmt: skip
+JOINT_INDEX: dict[str, int] = {n: i for i, n in enumerate(JOINT_NAMES)}
+
+#: Joints of each motion group, in the order a target lists them.
+MOTION_GROUPS: dict[str, tuple[str, ...]] = {
+    "Primary": JOINT_NAMES[6:13],
+    "Secondary": JOINT_NAMES[13:20],
+    "BothArms": JOINT_NAMES[6:20],
+    "Torso": JOINT_NAMES[0:3],
+    "WholeBody": JOINT_NAMES,
+}
+
+POSITION_RANGE = (-PI, PI)  # rad
+VELOCITY_RANGE = (-PI, PI)  # rad/s
+EFFORT_RANGE = (-100.0, 100.0)  # Nm
+
+
+@struct
+class JointPositionCommand(JointState):
+    """``/control/joint_position``: a sensor_msgs/JointState with ``name`` and ``position``.
+
+    Rules: ``name`` lists 1-20 distinct joints of ``JOINT_NAMES`` in any order;
+    ``position`` has one finite value per name, in [-pi, pi] rad; ``velocity`` and
+    ``effort`` stay empty (the controller plans velocities within its limits).
+    """
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise CommandError("name", "must list at least one joint", "bad_length")
+        seen: set[str] = set()
+        for i, n in enumerate(self.name):
+            if n not in JOINT_INDEX:
+                raise CommandError(
+                    f"name[{i}]", f"unknown joint {n!r}; joints are {', '.join(JOINT_NAMES)}",
+                    "unknown_name",
+                )
+            if n in seen:
+                raise CommandError(f"name[{i}]", f"joint {n!r} is listed twice", "duplicate")
+            seen.add(n)
+        if len(self.position) != len(self.name):
+            raise CommandError(
+                "position",
+                f"needs one value per name ({len(self.name)}), got {len(self.position)}",
+                "bad_length",
+            )
+        check_finite("position", self.position)
+        for i, v in enumerate(self.position):
+            if not POSITION_RANGE[0] <= v <= POSITION_RANGE[1]:
+                raise CommandError(
+                    f"position[{i}]", f"{v} rad is out of range [-pi, pi] rad", "out_of_range"
+                )
+        if self.velocity:
+            raise CommandError("velocity", "must be empty: position control only", "not_allowed")
+        if self.effort:
+            raise CommandError("effort", "must be empty: position control only", "not_allowed")

@@ -1,0 +1,166 @@
+"""The gateway's own wire types (WIRE.md): action protocol, errors, events, info."""
+
+from __future__ import annotations
+
+import re
+from typing import Any, Final
+
+import msgspec
+
+from ._base import ACTIONS, MESSAGES, SERVICES, STRUCTS, CommandError, Lenient, Strict
+from .catalog import Endpoint
+from .std import Time
+
+#: Version of the wire contract (WIRE.md); bumped on any incompatible change.
+CONTRACT_VERSION: Final = "1.0"
+
+# action_msgs/GoalStatus codes
+STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
+STATUS_SUCCEEDED, STATUS_CANCELED, STATUS_ABORTED = 4, 5, 6
+TERMINAL: Final = frozenset({STATUS_SUCCEEDED, STATUS_CANCELED, STATUS_ABORTED})
+STATUS_NAMES: Final = {0: "UNKNOWN", 1: "ACCEPTED", 2: "EXECUTING", 3: "CANCELING",
+                       4: "SUCCEEDED", 5: "CANCELED", 6: "ABORTED"}
+# action_msgs/CancelGoal return codes
+CANCEL_NONE, CANCEL_REJECTED, CANCEL_UNKNOWN_GOAL, CANCEL_TERMINATED = 0, 1, 2, 3
+
+GOAL_ID_RE: Final = re.compile(r"[0-9a-f]{32}")
+
+
+def check_goal_id(field: str, goal_id: str) -> None:
+    if not GOAL_ID_RE.fullmatch(goal_id):
+        raise CommandError(field, f"must be 32 lowercase hex characters (a UUID), got {goal_id!r}",
+                           "bad_value")
+
+
+class SendGoalRequest(Strict):
+    """``K/_action/send_goal``: ``goal_id`` optional (the server makes one); ``goal`` is the
+    action's goal, decoded with the action's Goal type."""
+
+    goal: msgspec.Raw
+    goal_id: str = ""
+
+    def __post_init__(self) -> None:
+        if self.goal_id:
+            check_goal_id("goal_id", self.goal_id)
+
+
+class SendGoalResponse(Lenient):
+    accepted: bool = False
+    goal_id: str = ""
+    stamp: Time = msgspec.field(default_factory=Time)
+    message: str = ""
+
+
+class CancelGoalRequest(Strict):
+    """``K/_action/cancel_goal``: ``goal_id`` empty (or an empty payload) cancels all."""
+
+    goal_id: str = ""
+
+    def __post_init__(self) -> None:
+        if self.goal_id:
+            check_goal_id("goal_id", self.goal_id)
+
+
+class GoalInfo(Lenient):
+    goal_id: str = ""
+    stamp: Time = msgspec.field(default_factory=Time)
+
+
+class CancelGoalResponse(Lenient):
+    return_code: int = CANCEL_NONE
+    goals_canceling: list[GoalInfo] = msgspec.field(default_factory=list)
+
+
+class GetResultRequest(Strict):
+    goal_id: str
+
+    def __post_init__(self) -> None:
+        check_goal_id("goal_id", self.goal_id)
+
+
+class GetResultResponse(Lenient):
+    """Sent once the goal is terminal: ``status`` 4 succeeded, 5 canceled, 6 aborted."""
+
+    status: int = STATUS_UNKNOWN
+    result: Any = None
+
+
+class FeedbackMessage(Lenient):
+    goal_id: str = ""
+    feedback: Any = None
+
+
+class GoalStatus(Lenient):
+    goal_id: str = ""
+    stamp: Time = msgspec.field(default_factory=Time)
+    status: int = STATUS_UNKNOWN
+
+
+class GoalStatusArray(Lenient):
+    status_list: list[GoalStatus] = msgspec.field(default_factory=list)
+
+
+class ErrorReply(Lenient):
+    """The payload of a ``reply_err``: a short ``code``, the ``message`` and the ``field``
+    (dotted path, empty when the request as a whole is at fault)."""
+
+    code: str = ""
+    message: str = ""
+    field: str = ""
+
+
+class Event(Lenient):
+    """A record on ``_gateway/events``: what happened to a topic command (or to the
+    gateway). ``level`` is info, warning or error; ``source`` the endpoint name."""
+
+    stamp: Time = msgspec.field(default_factory=Time)
+    level: str = "error"
+    source: str = ""
+    code: str = ""
+    message: str = ""
+    field: str = ""
+
+
+class EndpointInfo(Lenient):
+    name: str = ""
+    key: str = ""
+    kind: str = ""
+    type: str = ""
+    plain_name: str = ""
+
+
+class GatewayInfo(Lenient):
+    """``_gateway/info``: who answers, how, and which endpoints it serves."""
+
+    name: str = "robot-gateway"
+    version: str = ""
+    contract_version: str = CONTRACT_VERSION
+    backend: str = ""
+    clock: str = "wall"
+    names: str = "sim"
+    namespace: str = ""
+    encoding: str = "application/msgpack"
+    endpoints: list[EndpointInfo] = msgspec.field(default_factory=list)
+
+
+# --- types of an endpoint ----------------------------------------------------------------
+
+
+def message_type(endpoint: Endpoint) -> type[msgspec.Struct]:
+    """The Struct carried by a topic: the ``command`` variant for a command topic whose
+    ROS type is standard, otherwise the registered type."""
+    if endpoint.command:
+        return STRUCTS[endpoint.command]
+    return MESSAGES[endpoint.type]
+
+
+def type_of(name: str) -> type[msgspec.Struct]:
+    """A Struct by ROS type name (``sensor_msgs/msg/JointState``) or Python name
+    (``MoveRobot_Goal``)."""
+    if name in MESSAGES:
+        return MESSAGES[name]
+    if name in STRUCTS:
+        return STRUCTS[name]
+    raise KeyError(name)
+
+
