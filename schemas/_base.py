@@ -20,8 +20,8 @@ constructed in Python, and raise :class:`CommandError` naming the field and the 
 from __future__ import annotations
 
 import math
-from typing import TypeVar
 from collections.abc import Callable, Iterable, Sequence
+from typing import TypeVar
 
 import msgspec
 

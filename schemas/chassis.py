@@ -9,7 +9,6 @@ import msgspec
 
 from ._base import (
     CommandError,
-    Lenient,
     Strict,
     check_finite_scalar,
     check_length,

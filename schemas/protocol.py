@@ -7,7 +7,7 @@ from typing import Any, Final
 
 import msgspec
 
-from ._base import ACTIONS, MESSAGES, SERVICES, STRUCTS, CommandError, Lenient, Strict
+from ._base import MESSAGES, STRUCTS, CommandError, Lenient, Strict
 from .catalog import Endpoint
 from .std import Time
 
@@ -127,6 +127,7 @@ class EndpointInfo(Lenient):
     kind: str = ""
     type: str = ""
     plain_name: str = ""
+    available: bool = True
 
 
 class GatewayInfo(Lenient):

@@ -22,7 +22,7 @@ class Time(Strict):
     @classmethod
     def from_seconds(cls, t: float) -> Time:
         sec = int(t // 1)
-        return cls(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+        return cls(sec=sec, nanosec=round((t - sec) * 1e9) % 1_000_000_000)
 
     @classmethod
     def now(cls) -> Time:

@@ -60,7 +60,8 @@ def _one_float(value: str, what: str) -> float:
 
 def _in_range(x: float, lo: float, hi: float, what: str) -> float:
     if not lo <= x <= hi:
-        raise CommandError("value", f"{what} {x:g} is out of range [{lo:g}, {hi:g}]", "out_of_range")
+        raise CommandError("value", f"{what} {x:g} is out of range [{lo:g}, {hi:g}]",
+                           "out_of_range")
     return x
 
 

@@ -1,0 +1,207 @@
+"""The gateway: serves every catalog endpoint on Zenoh and routes it to its provider.
+
+For each endpoint of the catalog under the chosen names profile, the gateway declares
+the publisher, subscriber, service or action of the wire contract, decodes and checks
+every input (a bad one gets a ``reply_err``, a refused goal or an ``_gateway/events``
+record, and reaches no provider), and hands the valid ones to the provider that claims
+the endpoint's plain name. Endpoints no provider claims are still served and answer
+that they are unavailable, so a client gets an error, not a silence.
+
+>>> with Gateway(NullBackend(), listen=["tcp/127.0.0.1:7447"]) as gw:   # doctest: +SKIP
+...     gw.wait()
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+import gateway
+from backends.base import Backend, Provider, Unavailable
+from schemas import (
+    ACTIONS,
+    CONTRACT_VERSION,
+    ENDPOINTS,
+    SERVICES,
+    Clock,
+    CommandError,
+    Endpoint,
+    EndpointInfo,
+    GatewayInfo,
+    Time,
+    message_type,
+    served,
+)
+from schemas.catalog import Profile
+
+from .supervisor import Supervisor
+from .transport import ActionServer, Format, GoalRejected, Node, PayloadError, ServiceError
+from .transport.config import Mode
+from .transport.keys import gateway_key
+
+log = logging.getLogger("robot_gateway")
+
+
+class Gateway:
+    """One robot on one Zenoh session.
+
+    ``backend`` owns the robot and the clock; ``providers`` (the supervisor by default)
+    take the endpoints they claim before the backend does. ``names`` is ``"sim"`` (the
+    twins of sections 1-3) or ``"plain"``; ``namespace`` prefixes every key.
+    """
+
+    def __init__(self, backend: Backend, *, names: Profile = "sim", namespace: str = "",
+                 listen: Sequence[str] = ("tcp/127.0.0.1:7447",), connect: Sequence[str] = (),
+                 config_file: str | None = None, mode: Mode = "peer",
+                 output_format: Format = "msgpack", providers: Sequence[Provider] | None = None,
+                 state_dir: Path | None = None, node: Node | None = None) -> None:
+        if names not in ("sim", "plain"):
+            raise ValueError(f"names must be 'sim' or 'plain', got {names!r}")
+        self.backend = backend
+        self.names: Profile = names
+        if providers is None:
+            providers = [Supervisor(state_file=state_dir / "supervisor.json" if state_dir
+                                    else None)]
+        self.providers: list[Provider] = [*providers, backend]
+        self.node = node or Node.open(mode=mode, listen=listen, connect=connect,
+                                      config_file=config_file, namespace=namespace,
+                                      output_format=output_format)
+        self.owner: dict[str, Provider | None] = {}
+        self._publishers: dict[str, Any] = {}
+        self._served_as: dict[str, str] = {}
+        self._closed = threading.Event()
+        self._started = False
+        for e in ENDPOINTS:
+            self.owner[e.name] = next((p for p in self.providers if e.name in p.provides), None)
+        self._declare()
+        self._start_providers()
+
+    # --- Hub, for providers ---------------------------------------------------------
+
+    def publish(self, name: str, msg: msgspec.Struct) -> None:
+        pub = self._publishers.get(name)
+        if pub is None:
+            raise KeyError(f"{name} is not a topic the robot publishes")
+        pub.put(msg)
+
+    def report(self, name: str, code: str, message: str, field: str = "",
+               level: str = "error") -> None:
+        self.node.report(self._served_as.get(name, name), code, message, field, level,
+                         stamp=self.now())
+
+    def now(self) -> Time:
+        return self.backend.now()
+
+    # --- declaration ----------------------------------------------------------------
+
+    def _declare(self) -> None:
+        node = self.node
+        for served_name, e in served(self.names):
+            self._served_as.setdefault(e.name, served_name)
+            if e.kind == "pub":
+                if e.name not in self._publishers:
+                    self._publishers[e.name] = node.publisher(served_name, e.qos)
+            elif e.kind == "sub":
+                node.subscribe(served_name, message_type(e), self._command_handler(e),
+                               on_error=lambda n, err: node.report(
+                                   n, err.code, err.message, err.field, stamp=self.now()))
+            elif e.kind == "srv":
+                node.serve(served_name, SERVICES[e.type], self._service_handler(e))
+            else:
+                ActionServer(node, served_name, ACTIONS[e.type], self._executor(e),
+                             accept=self._acceptor(e), clock=self.now)
+        if self.backend.clock == "sim":
+            self._publishers["/clock"] = node.publisher("/clock", "state")
+        node.queryable(gateway_key("info", node.namespace),
+                       lambda q, _p, fmt: node.reply(q, self.info(), fmt))
+        node.declare_token(gateway_key("alive", node.namespace))
+
+    def _provider(self, e: Endpoint) -> Provider:
+        p = self.owner[e.name]
+        if p is None:
+            raise Unavailable(f"{e.name} is not available on the {self.backend.name!r} backend")
+        return p
+
+    def _command_handler(self, e: Endpoint) -> Any:
+        def handle(msg: Any) -> None:
+            try:
+                self._provider(e).on_command(e.name, msg)
+            except CommandError as err:
+                self.report(e.name, err.code, str(err), err.field)
+
+        return handle
+
+    def _service_handler(self, e: Endpoint) -> Any:
+        def handle(req: Any) -> msgspec.Struct:
+            try:
+                return self._provider(e).call(e.name, req)
+            except CommandError as err:
+                raise ServiceError(err.code, str(err), err.field) from err
+
+        return handle
+
+    def _acceptor(self, e: Endpoint) -> Any:
+        def accept(goal: Any) -> None:
+            try:
+                self._provider(e).accept(e.name, goal)
+            except CommandError as err:
+                raise GoalRejected(str(err)) from err
+            except PayloadError as err:
+                raise GoalRejected(err.message) from err
+
+        return accept
+
+    def _executor(self, e: Endpoint) -> Any:
+        def execute(goal: Any) -> msgspec.Struct | None:
+            return self._provider(e).execute(e.name, goal)
+
+        return execute
+
+    def _start_providers(self) -> None:
+        for p in self.providers:
+            p.start(self)
+        self._started = True
+
+    # --- info -----------------------------------------------------------------------
+
+    def info(self) -> GatewayInfo:
+        eps = [EndpointInfo(name=n, key=self.node.key(n), kind=e.kind, type=e.type,
+                            plain_name=e.name, available=self.owner[e.name] is not None)
+               for n, e in served(self.names)]
+        return GatewayInfo(version=gateway.__version__, contract_version=CONTRACT_VERSION,
+                           backend=self.backend.name, clock=self.backend.clock, names=self.names,
+                           namespace=self.node.namespace,
+                           encoding=f"application/{self.node.output_format}", endpoints=eps)
+
+    def publish_clock(self, t: Time) -> None:
+        """Called by a simulated backend as simulation time advances."""
+        pub = self._publishers.get("/clock")
+        if pub is not None:
+            pub.put(Clock(clock=t))
+
+    # --- life -----------------------------------------------------------------------
+
+    def wait(self, timeout: float | None = None) -> bool:
+        return self._closed.wait(timeout)
+
+    def close(self) -> None:
+        if self._closed.is_set():
+            return
+        self._closed.set()
+        for p in reversed(self.providers):
+            try:
+                p.stop()
+            except Exception:
+                log.exception("stopping %s failed", type(p).__name__)
+        self.node.close()
+
+    def __enter__(self) -> Gateway:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

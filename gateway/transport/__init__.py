@@ -1,0 +1,14 @@
+"""The wire contract (WIRE.md) on Zenoh: codec, keys, topics, services, actions."""
+
+from .actions import ActionClient, ActionServer, ClientGoal, GoalRejected, ServerGoal
+from .codec import CODEC, JSON, MSGPACK, Codec, Format, PayloadError, format_of
+from .config import DEFAULT_ENDPOINT, make_config, open_session
+from .keys import action_key, gateway_key, key_of
+from .node import QOS, Node, Publisher, ServiceError
+
+__all__ = [
+    "CODEC", "DEFAULT_ENDPOINT", "JSON", "MSGPACK", "QOS", "ActionClient", "ActionServer",
+    "ClientGoal", "Codec", "Format", "GoalRejected", "Node", "PayloadError", "Publisher",
+    "ServerGoal", "ServiceError", "action_key", "format_of", "gateway_key", "key_of",
+    "make_config", "open_session",
+]

@@ -1,0 +1,294 @@
+"""A Zenoh session speaking the wire contract: topics, services, events and liveliness.
+
+A :class:`Node` is used by both sides. The gateway publishes state, subscribes to
+commands and serves services; a client does the reverse. Every payload is encoded with
+``Codec`` and carries its encoding.
+
+>>> from gateway.transport import Node
+>>> from schemas import String
+>>> with Node.open(listen=["tcp/127.0.0.1:0"]) as node:   # doctest: +SKIP
+...     pub = node.publisher("/camera/kfc_calib_data", String, qos="sensor")
+...     pub.put(String(data="{}"))
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Final, TypeVar
+
+import msgspec
+import zenoh
+
+from schemas import ErrorReply, Event, ServiceType, Time
+
+from .codec import CODEC, MIME, Format, PayloadError, format_of
+from .config import Mode, open_session
+from .keys import check_namespace, gateway_key, key_of
+
+log = logging.getLogger("robot_gateway.transport")
+
+T = TypeVar("T", bound=msgspec.Struct)
+
+#: Transport classes per ``qos`` of the catalog. Commands and state are express (not
+#: batched) at high priority, so they never wait behind images; images are best effort
+#: and dropped under congestion rather than delaying anything.
+QOS: Final[dict[str, dict[str, Any]]] = {
+    "command": dict(priority=zenoh.Priority.INTERACTIVE_HIGH, express=True,
+                    congestion_control=zenoh.CongestionControl.BLOCK,
+                    reliability=zenoh.Reliability.RELIABLE),
+    "state": dict(priority=zenoh.Priority.DATA_HIGH, express=True,
+                  congestion_control=zenoh.CongestionControl.DROP,
+                  reliability=zenoh.Reliability.RELIABLE),
+    "sensor": dict(priority=zenoh.Priority.DATA, express=False,
+                   congestion_control=zenoh.CongestionControl.DROP,
+                   reliability=zenoh.Reliability.RELIABLE),
+    "image": dict(priority=zenoh.Priority.DATA_LOW, express=False,
+                  congestion_control=zenoh.CongestionControl.DROP,
+                  reliability=zenoh.Reliability.BEST_EFFORT),
+}
+QUERY_QOS: Final = dict(priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
+
+
+class ServiceError(Exception):
+    """A service answered ``reply_err``: ``code``, ``message`` and ``field``."""
+
+    def __init__(self, code: str, message: str, field: str = "") -> None:
+        super().__init__(message)
+        self.code = code
+        self.message = message
+        self.field = field
+
+
+def encoding_of(fmt: Format) -> zenoh.Encoding:
+    return zenoh.Encoding(MIME[fmt])
+
+
+def _bytes(z: zenoh.ZBytes | None) -> bytes:
+    return z.to_bytes() if z is not None else b""
+
+
+def query_format(query: zenoh.Query, payload: bytes, default: Format) -> Format:
+    """A reply uses the encoding of its query; a query with no payload may ask for one
+    with the selector parameter ``encoding=json`` (or ``msgpack``)."""
+    if payload:
+        return format_of(str(query.encoding), payload)
+    asked = query.parameters.get("encoding") if query.parameters is not None else None
+    if asked in ("json", "msgpack"):
+        return asked  # type: ignore[return-value]
+    return default
+
+
+class Publisher:
+    """Puts one type of message on one key, with the QoS of its class."""
+
+    def __init__(self, node: Node, key: str, qos: str) -> None:
+        self._codec = CODEC
+        self._fmt = node.output_format
+        self._pub = node.session.declare_publisher(
+            key, encoding=encoding_of(self._fmt), **QOS.get(qos, QOS["state"])
+        )
+        self.key = key
+
+    def put(self, msg: object) -> None:
+        self._pub.put(self._codec.encode(msg, self._fmt))
+
+    def put_bytes(self, payload: bytes) -> None:
+        self._pub.put(payload)
+
+    def close(self) -> None:
+        self._pub.undeclare()
+
+
+class Node:
+    """One Zenoh session with a namespace, an output format and the wire conventions."""
+
+    def __init__(self, session: zenoh.Session, namespace: str = "",
+                 output_format: Format = "msgpack", workers: int = 8) -> None:
+        self.session = session
+        self.namespace = check_namespace(namespace)
+        self.output_format: Format = output_format
+        self._declared: list[Any] = []
+        self._lock = threading.Lock()
+        self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="rgw-svc")
+        self._events: Publisher | None = None
+        self._closed = False
+
+    @classmethod
+    def open(cls, mode: Mode = "peer", listen: Sequence[str] = (), connect: Sequence[str] = (),
+             config_file: str | None = None, namespace: str = "",
+             output_format: Format = "msgpack") -> Node:
+        return cls(open_session(mode, listen, connect, config_file), namespace, output_format)
+
+    def __enter__(self) -> Node:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def key(self, name: str) -> str:
+        return key_of(name, self.namespace)
+
+    def _keep(self, entity: Any) -> Any:
+        with self._lock:
+            self._declared.append(entity)
+        return entity
+
+    # --- topics ---------------------------------------------------------------------
+
+    def publisher(self, name: str, qos: str = "state") -> Publisher:
+        return self._keep(Publisher(self, self.key(name), qos))
+
+    def subscribe(self, name: str, type_: type[T], callback: Callable[[T], None],
+                  on_error: Callable[[str, PayloadError], None] | None = None) -> zenoh.Subscriber:
+        """Decode every sample on ``name`` as ``type_`` and hand it to ``callback``.
+
+        A sample that does not decode (or breaks a command rule) goes to ``on_error``
+        with the endpoint name; by default it is logged. The callback runs on Zenoh's
+        thread: keep it short.
+        """
+        codec = CODEC
+
+        def handler(sample: zenoh.Sample) -> None:
+            payload = _bytes(sample.payload)
+            try:
+                msg = codec.decode(payload, type_, format_of(str(sample.encoding), payload))
+            except PayloadError as e:
+                if on_error is not None:
+                    on_error(name, e)
+                else:
+                    log.warning("%s: %s", name, e.message)
+                return
+            try:
+                callback(msg)
+            except Exception:
+                log.exception("%s: subscriber callback failed", name)
+
+        return self._keep(self.session.declare_subscriber(self.key(name), handler))
+
+    # --- events ---------------------------------------------------------------------
+
+    def report(self, source: str, code: str, message: str, field: str = "",
+               level: str = "error", stamp: Time | None = None) -> None:
+        """Publish an event on ``_gateway/events`` and log it."""
+        if self._events is None:
+            self._events = self._keep(
+                Publisher(self, gateway_key("events", self.namespace), "command"))
+        ev = Event(stamp=stamp or Time.now(), level=level, source=source, code=code,
+                   message=message, field=field)
+        getattr(log, "error" if level == "error" else level if level in ("info", "warning")
+                else "info")("%s: %s", source, message)
+        self._events.put(ev)
+
+    # --- services -------------------------------------------------------------------
+
+    def serve(self, name: str, srv: ServiceType,
+              handler: Callable[[Any], msgspec.Struct], *, key: str | None = None
+              ) -> zenoh.Queryable:
+        """Serve ``name``: each valid request gets ``reply(handler(request))``; a request
+        that does not decode gets ``reply_err({code, message, field})``; so does a handler
+        that raises ``PayloadError`` or ``ServiceError``. Handlers run on a worker pool."""
+        return self.queryable(key or self.key(name), lambda q, p, f: self._serve_one(
+            name, srv, handler, q, p, f))
+
+    def queryable(self, key: str, fn: Callable[[zenoh.Query, bytes, Format], None]
+                  ) -> zenoh.Queryable:
+        """A queryable whose work runs on the worker pool with the decoded format."""
+        default = self.output_format
+
+        def on_query(query: zenoh.Query) -> None:
+            payload = _bytes(query.payload)
+            fmt = query_format(query, payload, default)
+            self._pool.submit(self._guarded, fn, query, payload, fmt)
+
+        return self._keep(self.session.declare_queryable(key, on_query))
+
+    def _guarded(self, fn: Callable[[zenoh.Query, bytes, Format], None], query: zenoh.Query,
+                 payload: bytes, fmt: Format) -> None:
+        try:
+            fn(query, payload, fmt)
+        except Exception as e:  # a bug must still answer the caller
+            log.exception("query on %s failed", query.key_expr)
+            self.reply_err(query, "internal", f"internal error: {e}", "", fmt)
+
+    def _serve_one(self, name: str, srv: ServiceType, handler: Callable[[Any], msgspec.Struct],
+                   query: zenoh.Query, payload: bytes, fmt: Format) -> None:
+        try:
+            req = CODEC.decode(payload, srv.Request, fmt)
+            resp = handler(req)
+        except PayloadError as e:
+            self.reply_err(query, e.code, e.message, e.field, fmt)
+            return
+        except ServiceError as e:
+            self.reply_err(query, e.code, e.message, e.field, fmt)
+            return
+        self.reply(query, resp, fmt)
+
+    def reply(self, query: zenoh.Query, obj: object, fmt: Format) -> None:
+        try:
+            query.reply(query.key_expr, CODEC.encode(obj, fmt), encoding=encoding_of(fmt))
+        finally:
+            query.drop()
+
+    def reply_err(self, query: zenoh.Query, code: str, message: str, field: str,
+                  fmt: Format) -> None:
+        try:
+            query.reply_err(CODEC.encode(ErrorReply(code=code, message=message, field=field),
+                                         fmt), encoding=encoding_of(fmt))
+        finally:
+            query.drop()
+
+    def call(self, name: str, srv: ServiceType, request: msgspec.Struct | None = None,
+             timeout: float = 5.0, fmt: Format | None = None) -> Any:
+        """Call a service and return its response; raises ServiceError on ``reply_err``
+        and TimeoutError when nothing answers."""
+        return self.query(self.key(name), srv.Response, request, timeout, fmt)
+
+    def query(self, key: str, response_type: type[T], request: object | None = None,
+              timeout: float = 5.0, fmt: Format | None = None) -> T:
+        fmt = fmt or self.output_format
+        payload = CODEC.encode(request, fmt) if request is not None else None
+        params = "" if payload is not None else f"?encoding={fmt}"
+        replies = self.session.get(
+            key + params, payload=payload, encoding=encoding_of(fmt) if payload else None,
+            timeout=timeout, target=zenoh.QueryTarget.BEST_MATCHING, **QUERY_QOS)
+        for reply in replies:
+            if reply.ok is not None:
+                body = _bytes(reply.ok.payload)
+                return CODEC.decode(body, response_type, format_of(str(reply.ok.encoding), body))
+            body = _bytes(reply.err.payload)
+            try:
+                err = CODEC.decode(body, ErrorReply, format_of(str(reply.err.encoding), body))
+            except PayloadError:
+                raise ServiceError("error", body.decode("utf-8", "replace")) from None
+            if err.code == "timeout" or (not err.code and "timeout" in err.message.lower()):
+                break
+            raise ServiceError(err.code, err.message, err.field)
+        raise TimeoutError(f"no reply from {key} within {timeout:g} s")
+
+    # --- liveliness -----------------------------------------------------------------
+
+    def declare_token(self, key: str) -> zenoh.LivelinessToken:
+        return self._keep(self.session.liveliness().declare_token(key))
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return self._pool.submit(fn, *args)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        with self._lock:
+            declared, self._declared = self._declared, []
+        for d in reversed(declared):
+            try:
+                if isinstance(d, Publisher):
+                    d.close()
+                else:
+                    d.undeclare()
+            except Exception:  # already gone with the session
+                pass
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self.session.close()
