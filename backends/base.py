@@ -35,8 +35,9 @@ class Hub(Protocol):
     def publish(self, name: str, msg: msgspec.Struct) -> None:
         """Publish ``msg`` on the catalog topic ``name`` (plain ROS name)."""
 
-    def report(self, name: str, code: str, message: str, field: str = "",
-               level: str = "error") -> None:
+    def report(
+        self, name: str, code: str, message: str, field: str = "", level: str = "error"
+    ) -> None:
         """Record an event on ``_gateway/events`` about endpoint ``name``."""
 
     def now(self) -> Time:
@@ -66,8 +67,8 @@ class Provider:
     request with its response; ``accept`` may refuse a goal before it is accepted
     (raise CommandError); ``execute`` runs an accepted goal and returns its result, or
     ends it with ``goal.canceled(result)`` / ``goal.abort(result)``. Raise
-    :class:`CommandError` for input the provider refuses: the gateway turns it into a ``reply_err``, a rejected goal or an
-    event that names the field and the rule.
+    :class:`CommandError` for input the provider refuses: the gateway turns it into a
+    ``reply_err``, a rejected goal or an event that names the field and the rule.
     """
 
     provides: frozenset[str] = frozenset()
@@ -114,4 +115,3 @@ class NullBackend(Backend):
 
     name = "none"
     clock: Literal["sim", "wall"] = "wall"
-

@@ -55,22 +55,38 @@ class Gateway:
     twins of sections 1-3) or ``"plain"``; ``namespace`` prefixes every key.
     """
 
-    def __init__(self, backend: Backend, *, names: Profile = "sim", namespace: str = "",
-                 listen: Sequence[str] = ("tcp/127.0.0.1:7447",), connect: Sequence[str] = (),
-                 config_file: str | None = None, mode: Mode = "peer",
-                 output_format: Format = "msgpack", providers: Sequence[Provider] | None = None,
-                 state_dir: Path | None = None, node: Node | None = None) -> None:
+    def __init__(
+        self,
+        backend: Backend,
+        *,
+        names: Profile = "sim",
+        namespace: str = "",
+        listen: Sequence[str] = ("tcp/127.0.0.1:7447",),
+        connect: Sequence[str] = (),
+        config_file: str | None = None,
+        mode: Mode = "peer",
+        output_format: Format = "msgpack",
+        providers: Sequence[Provider] | None = None,
+        state_dir: Path | None = None,
+        node: Node | None = None,
+    ) -> None:
         if names not in ("sim", "plain"):
             raise ValueError(f"names must be 'sim' or 'plain', got {names!r}")
         self.backend = backend
         self.names: Profile = names
         if providers is None:
-            providers = [Supervisor(state_file=state_dir / "supervisor.json" if state_dir
-                                    else None)]
+            providers = [
+                Supervisor(state_file=state_dir / "supervisor.json" if state_dir else None)
+            ]
         self.providers: list[Provider] = [*providers, backend]
-        self.node = node or Node.open(mode=mode, listen=listen, connect=connect,
-                                      config_file=config_file, namespace=namespace,
-                                      output_format=output_format)
+        self.node = node or Node.open(
+            mode=mode,
+            listen=listen,
+            connect=connect,
+            config_file=config_file,
+            namespace=namespace,
+            output_format=output_format,
+        )
         self.owner: dict[str, Provider | None] = {}
         self._publishers: dict[str, Any] = {}
         self._served_as: dict[str, str] = {}
@@ -89,10 +105,12 @@ class Gateway:
             raise KeyError(f"{name} is not a topic the robot publishes")
         pub.put(msg)
 
-    def report(self, name: str, code: str, message: str, field: str = "",
-               level: str = "error") -> None:
-        self.node.report(self._served_as.get(name, name), code, message, field, level,
-                         stamp=self.now())
+    def report(
+        self, name: str, code: str, message: str, field: str = "", level: str = "error"
+    ) -> None:
+        self.node.report(
+            self._served_as.get(name, name), code, message, field, level, stamp=self.now()
+        )
 
     def now(self) -> Time:
         return self.backend.now()
@@ -107,18 +125,30 @@ class Gateway:
                 if e.name not in self._publishers:
                     self._publishers[e.name] = node.publisher(served_name, e.qos)
             elif e.kind == "sub":
-                node.subscribe(served_name, message_type(e), self._command_handler(e),
-                               on_error=lambda n, err: node.report(
-                                   n, err.code, err.message, err.field, stamp=self.now()))
+                node.subscribe(
+                    served_name,
+                    message_type(e),
+                    self._command_handler(e),
+                    on_error=lambda n, err: node.report(
+                        n, err.code, err.message, err.field, stamp=self.now()
+                    ),
+                )
             elif e.kind == "srv":
                 node.serve(served_name, SERVICES[e.type], self._service_handler(e))
             else:
-                ActionServer(node, served_name, ACTIONS[e.type], self._executor(e),
-                             accept=self._acceptor(e), clock=self.now)
+                ActionServer(
+                    node,
+                    served_name,
+                    ACTIONS[e.type],
+                    self._executor(e),
+                    accept=self._acceptor(e),
+                    clock=self.now,
+                )
         if self.backend.clock == "sim":
             self._publishers["/clock"] = node.publisher("/clock", "state")
-        node.queryable(gateway_key("info", node.namespace),
-                       lambda q, _p, fmt: node.reply(q, self.info(), fmt))
+        node.queryable(
+            gateway_key("info", node.namespace), lambda q, _p, fmt: node.reply(q, self.info(), fmt)
+        )
         node.declare_token(gateway_key("alive", node.namespace))
 
     def _provider(self, e: Endpoint) -> Provider:
@@ -170,13 +200,27 @@ class Gateway:
     # --- info -----------------------------------------------------------------------
 
     def info(self) -> GatewayInfo:
-        eps = [EndpointInfo(name=n, key=self.node.key(n), kind=e.kind, type=e.type,
-                            plain_name=e.name, available=self.owner[e.name] is not None)
-               for n, e in served(self.names)]
-        return GatewayInfo(version=gateway.__version__, contract_version=CONTRACT_VERSION,
-                           backend=self.backend.name, clock=self.backend.clock, names=self.names,
-                           namespace=self.node.namespace,
-                           encoding=f"application/{self.node.output_format}", endpoints=eps)
+        eps = [
+            EndpointInfo(
+                name=n,
+                key=self.node.key(n),
+                kind=e.kind,
+                type=e.type,
+                plain_name=e.name,
+                available=self.owner[e.name] is not None,
+            )
+            for n, e in served(self.names)
+        ]
+        return GatewayInfo(
+            version=gateway.__version__,
+            contract_version=CONTRACT_VERSION,
+            backend=self.backend.name,
+            clock=self.backend.clock,
+            names=self.names,
+            namespace=self.node.namespace,
+            encoding=f"application/{self.node.output_format}",
+            endpoints=eps,
+        )
 
     def publish_clock(self, t: Time) -> None:
         """Called by a simulated backend as simulation time advances."""

@@ -42,8 +42,12 @@ log = logging.getLogger("robot_gateway.supervisor")
 
 STANDBY: Final = 99
 MODE_SERVICES: Final[dict[int, tuple[str, ...]]] = {
-    0: (), 1: ("localization", "navigation"), 2: ("motion streaming",), 3: ("mapping",),
-    4: ("motion", "hands"), 99: (),
+    0: (),
+    1: ("localization", "navigation"),
+    2: ("motion streaming",),
+    3: ("mapping",),
+    4: ("motion", "hands"),
+    99: (),
 }
 STATUS: Final = "/supervisor/system_status"
 CHANGE: Final = "/supervisor/change_system_mode"
@@ -71,8 +75,9 @@ class Supervisor(Provider):
 
     provides = frozenset({STATUS, CHANGE})
 
-    def __init__(self, state_file: Path | None = None, step_s: float = 0.2,
-                 period_s: float = 1.0) -> None:
+    def __init__(
+        self, state_file: Path | None = None, step_s: float = 0.2, period_s: float = 1.0
+    ) -> None:
         if step_s < 0 or period_s <= 0:
             raise ValueError("step_s must be >= 0 and period_s > 0")
         self.state_file = state_file
@@ -95,8 +100,9 @@ class Supervisor(Provider):
         return mode if mode in SYSTEM_MODES else STANDBY
 
     def status(self) -> SystemStatus:
-        return SystemStatus(current_mode=SystemMode.of(self.current),
-                            startup_mode=SystemMode.of(self.startup))
+        return SystemStatus(
+            current_mode=SystemMode.of(self.current), startup_mode=SystemMode.of(self.startup)
+        )
 
     def start(self, hub: Hub) -> None:
         super().start(hub)
@@ -117,25 +123,37 @@ class Supervisor(Provider):
         target: int = goal.goal.target_mode.mode
         with self._switch:
             origin = self.current
-            steps = ([f"stopping {s}" for s in MODE_SERVICES[origin]]
-                     + [f"starting {s}" for s in MODE_SERVICES[target]]) if origin != target else []
+            steps = (
+                (
+                    [f"stopping {s}" for s in MODE_SERVICES[origin]]
+                    + [f"starting {s}" for s in MODE_SERVICES[target]]
+                )
+                if origin != target
+                else []
+            )
             total = len(steps) + 1
             for i, text in enumerate(steps):
-                goal.publish_feedback(ChangeSystemMode_Feedback(progress=100.0 * i / total,
-                                                                status=text))
+                goal.publish_feedback(
+                    ChangeSystemMode_Feedback(progress=100.0 * i / total, status=text)
+                )
                 if goal.wait_cancel(self.step_s):
-                    return goal.canceled(ChangeSystemMode_Result(
-                        success=False, message=f"canceled; still in {SYSTEM_MODES[origin]}"))
+                    return goal.canceled(
+                        ChangeSystemMode_Result(
+                            success=False, message=f"canceled; still in {SYSTEM_MODES[origin]}"
+                        )
+                    )
             self.current = target
             if goal.goal.startup:
                 self.startup = target
                 self._save()
-            goal.publish_feedback(ChangeSystemMode_Feedback(progress=100.0,
-                                                            status=f"in {SYSTEM_MODES[target]}"))
+            goal.publish_feedback(
+                ChangeSystemMode_Feedback(progress=100.0, status=f"in {SYSTEM_MODES[target]}")
+            )
         self.hub.publish(STATUS, self.status())
         extra = " (also the start-up mode)" if goal.goal.startup else ""
-        return ChangeSystemMode_Result(success=True,
-                                       message=f"switched to {SYSTEM_MODES[target]}{extra}")
+        return ChangeSystemMode_Result(
+            success=True, message=f"switched to {SYSTEM_MODES[target]}{extra}"
+        )
 
     def _save(self) -> None:
         if self.state_file is not None:

@@ -17,14 +17,13 @@ from ._base import (
     Strict,
 )
 from .catalog import BY_NAME, ENDPOINTS, Endpoint, all_names, served
-from .chassis import *  # noqa: F403
-from .geometry import *  # noqa: F403
-from .hands import *  # noqa: F403
-from .joints import *  # noqa: F403
-from .navigation import *  # noqa: F403
-from .protocol import *  # noqa: F403
-from .sensors import *  # noqa: F403
-from .std import *  # noqa: F403
-from .supervisor import *  # noqa: F403
-from .wholebody import *  # noqa: F403
-
+from .chassis import *
+from .geometry import *
+from .hands import *
+from .joints import *
+from .navigation import *
+from .protocol import *
+from .sensors import *
+from .std import *
+from .supervisor import *
+from .wholebody import *

@@ -35,12 +35,17 @@ class VelocityCommand(Twist):
     def __post_init__(self) -> None:
         check_scalar_range("linear.x", self.linear.x, *LINEAR_RANGE, "m/s")
         check_scalar_range("angular.z", self.angular.z, *ANGULAR_RANGE, "rad/s")
-        for f, v in (("linear.y", self.linear.y), ("linear.z", self.linear.z),
-                     ("angular.x", self.angular.x), ("angular.y", self.angular.y)):
+        for f, v in (
+            ("linear.y", self.linear.y),
+            ("linear.z", self.linear.z),
+            ("angular.x", self.angular.x),
+            ("angular.y", self.angular.y),
+        ):
             check_finite_scalar(f, v)
             if v != 0.0:
-                raise CommandError(f, "must be 0: the base takes linear.x and angular.z only",
-                                   "not_allowed")
+                raise CommandError(
+                    f, "must be 0: the base takes linear.x and angular.z only", "not_allowed"
+                )
 
 
 @message("robot_interfaces/msg/OmniChassis")
@@ -81,12 +86,14 @@ def check_planar_pose(field: str, pose: Pose) -> None:
     about z only: qx = qy = 0 within the quaternion tolerance)."""
     check_pose(field, pose)
     if pose.position.z != 0.0:
-        raise CommandError(f"{field}.position.z", "must be 0: the base moves on the floor",
-                           "not_allowed")
+        raise CommandError(
+            f"{field}.position.z", "must be 0: the base moves on the floor", "not_allowed"
+        )
     q = pose.orientation
     if abs(q.x) > 1e-3 or abs(q.y) > 1e-3:
-        raise CommandError(f"{field}.orientation", "must be a rotation about z only (x = y = 0)",
-                           "not_allowed")
+        raise CommandError(
+            f"{field}.orientation", "must be a rotation about z only (x = y = 0)", "not_allowed"
+        )
 
 
 @struct
@@ -96,8 +103,11 @@ class NavGoal(PoseStamped):
 
     def __post_init__(self) -> None:
         if self.header.frame_id not in ("", "map"):
-            raise CommandError("header.frame_id", f"goals are in the map frame (\"map\" or \"\"), "
-                               f"got {self.header.frame_id!r}", "bad_value")
+            raise CommandError(
+                "header.frame_id",
+                f'goals are in the map frame ("map" or ""), got {self.header.frame_id!r}',
+                "bad_value",
+            )
         check_planar_pose("pose", self.pose)
 
 
@@ -110,10 +120,6 @@ class RelativeGoal(PoseStamped):
         check_planar_pose("pose", self.pose)
 
 
-
-
 def check_covariance(field: str, cov: list[float]) -> None:
     check_length(field, cov, (36,), "a 6x6 covariance")
     check_range(field, cov, -1e9, 1e9)
-
-

@@ -10,8 +10,7 @@ from ._base import CommandError, Lenient, Strict, check_enum, check_range, messa
 from .std import Header
 
 #: Canonical hand joint names, feedback order (ruling 2: spelled with a space).
-HAND_JOINTS: Final = ("THUMB MCP", "THUMB CMC", "INDEX MCP", "MIDDLE MCP", "RING MCP",
-                      "LITTLE MCP")
+HAND_JOINTS: Final = ("THUMB MCP", "THUMB CMC", "INDEX MCP", "MIDDLE MCP", "RING MCP", "LITTLE MCP")
 _HAND_LOOKUP: Final = {n.replace(" ", "").upper(): n for n in HAND_JOINTS}
 
 HAND_MODES: Final = {0: "position", 1: "velocity", 2: "current"}
@@ -57,15 +56,21 @@ class HandCommand(Strict):
         for i, n in enumerate(self.name):
             c = canonical_hand_joint(n)
             if c is None:
-                raise CommandError(f"name[{i}]", f"unknown hand joint {n!r}; joints are "
-                                   f"{', '.join(HAND_JOINTS)}", "unknown_name")
+                raise CommandError(
+                    f"name[{i}]",
+                    f"unknown hand joint {n!r}; joints are {', '.join(HAND_JOINTS)}",
+                    "unknown_name",
+                )
             if c in seen:
                 raise CommandError(f"name[{i}]", f"hand joint {c!r} is listed twice", "duplicate")
             seen.add(c)
         check_enum("mode", self.mode, tuple(HAND_MODES))
         if len(self.value) != len(self.name):
-            raise CommandError("value", f"needs one value per name ({len(self.name)}), "
-                               f"got {len(self.value)}", "bad_length")
+            raise CommandError(
+                "value",
+                f"needs one value per name ({len(self.name)}), got {len(self.value)}",
+                "bad_length",
+            )
         lo = 0.0 if self.mode == 0 else -100.0
         check_range("value", self.value, lo, 100.0, "%")
 
@@ -97,11 +102,13 @@ class GripperCommand(Strict):
     def __post_init__(self) -> None:
         for i, n in enumerate(self.name):
             if n.strip().upper() != "FINGER":
-                raise CommandError(f"name[{i}]", f"a gripper has one joint \"FINGER\", got {n!r}",
-                                   "unknown_name")
+                raise CommandError(
+                    f"name[{i}]", f'a gripper has one joint "FINGER", got {n!r}', "unknown_name"
+                )
         if len(self.name) > 1:
-            raise CommandError("name", "a gripper has one joint \"FINGER\"", "bad_length")
+            raise CommandError("name", 'a gripper has one joint "FINGER"', "bad_length")
         if len(self.position) != 1:
-            raise CommandError("position", f"needs one closure value, got {len(self.position)}",
-                               "bad_length")
+            raise CommandError(
+                "position", f"needs one closure value, got {len(self.position)}", "bad_length"
+            )
         check_range("position", self.position, 0.0, 100.0, "%")

@@ -43,7 +43,8 @@ class JointPositionCommand(JointState):
         for i, n in enumerate(self.name):
             if n not in JOINT_INDEX:
                 raise CommandError(
-                    f"name[{i}]", f"unknown joint {n!r}; joints are {', '.join(JOINT_NAMES)}",
+                    f"name[{i}]",
+                    f"unknown joint {n!r}; joints are {', '.join(JOINT_NAMES)}",
                     "unknown_name",
                 )
             if n in seen:

@@ -22,11 +22,13 @@ def check_map_name(field: str, name: str) -> None:
     if not name:
         raise CommandError(field, "must not be empty", "bad_value")
     if len(name) > MAP_NAME_MAX:
-        raise CommandError(field, f"must be at most {MAP_NAME_MAX} characters, got {len(name)}",
-                           "bad_value")
+        raise CommandError(
+            field, f"must be at most {MAP_NAME_MAX} characters, got {len(name)}", "bad_value"
+        )
     if not MAP_NAME_RE.fullmatch(name):
-        raise CommandError(field, f"{name!r} may contain only letters, digits and underscore",
-                           "bad_value")
+        raise CommandError(
+            field, f"{name!r} may contain only letters, digits and underscore", "bad_value"
+        )
 
 
 class SetMapName_Request(Strict):
@@ -172,5 +174,9 @@ class AutoCharging_Result(Lenient):
     message: str = ""
 
 
-AutoCharging = action("nav_interfaces/action/AutoCharging", AutoCharging_Goal,
-                      AutoCharging_Result, AutoCharging_Feedback)
+AutoCharging = action(
+    "nav_interfaces/action/AutoCharging",
+    AutoCharging_Goal,
+    AutoCharging_Result,
+    AutoCharging_Feedback,
+)

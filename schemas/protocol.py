@@ -18,8 +18,15 @@ CONTRACT_VERSION: Final = "1.0"
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
 STATUS_SUCCEEDED, STATUS_CANCELED, STATUS_ABORTED = 4, 5, 6
 TERMINAL: Final = frozenset({STATUS_SUCCEEDED, STATUS_CANCELED, STATUS_ABORTED})
-STATUS_NAMES: Final = {0: "UNKNOWN", 1: "ACCEPTED", 2: "EXECUTING", 3: "CANCELING",
-                       4: "SUCCEEDED", 5: "CANCELED", 6: "ABORTED"}
+STATUS_NAMES: Final = {
+    0: "UNKNOWN",
+    1: "ACCEPTED",
+    2: "EXECUTING",
+    3: "CANCELING",
+    4: "SUCCEEDED",
+    5: "CANCELED",
+    6: "ABORTED",
+}
 # action_msgs/CancelGoal return codes
 CANCEL_NONE, CANCEL_REJECTED, CANCEL_UNKNOWN_GOAL, CANCEL_TERMINATED = 0, 1, 2, 3
 
@@ -28,8 +35,9 @@ GOAL_ID_RE: Final = re.compile(r"[0-9a-f]{32}")
 
 def check_goal_id(field: str, goal_id: str) -> None:
     if not GOAL_ID_RE.fullmatch(goal_id):
-        raise CommandError(field, f"must be 32 lowercase hex characters (a UUID), got {goal_id!r}",
-                           "bad_value")
+        raise CommandError(
+            field, f"must be 32 lowercase hex characters (a UUID), got {goal_id!r}", "bad_value"
+        )
 
 
 class SendGoalRequest(Strict):
@@ -163,5 +171,3 @@ def type_of(name: str) -> type[msgspec.Struct]:
     if name in STRUCTS:
         return STRUCTS[name]
     raise KeyError(name)
-
-

@@ -90,9 +90,7 @@ class Imu(Strict):
     angular_velocity: Vector3 = msgspec.field(default_factory=Vector3)
     angular_velocity_covariance: list[float] = msgspec.field(default_factory=lambda: [0.0] * 9)
     linear_acceleration: Vector3 = msgspec.field(default_factory=Vector3)
-    linear_acceleration_covariance: list[float] = msgspec.field(
-        default_factory=lambda: [0.0] * 9
-    )
+    linear_acceleration_covariance: list[float] = msgspec.field(default_factory=lambda: [0.0] * 9)
 
 
 @message("sensor_msgs/msg/LaserScan")

@@ -8,8 +8,14 @@ import msgspec
 
 from ._base import CommandError, Lenient, Strict, action, check_enum, message
 
-SYSTEM_MODES: Final = {0: "UNDEFINED", 1: "AUTONOMOUS", 2: "TELEOPERATION", 3: "MAPPING",
-                       4: "ACT", 99: "STANDBY"}
+SYSTEM_MODES: Final = {
+    0: "UNDEFINED",
+    1: "AUTONOMOUS",
+    2: "TELEOPERATION",
+    3: "MAPPING",
+    4: "ACT",
+    99: "STANDBY",
+}
 #: Modes a ChangeSystemMode goal may target.
 TARGET_MODES: Final = (1, 2, 3, 4)
 
@@ -44,8 +50,11 @@ class ChangeSystemMode_Goal(Strict):
         m = self.target_mode
         check_enum("target_mode.mode", m.mode, TARGET_MODES)
         if m.mode_name not in ("", SYSTEM_MODES[m.mode]):
-            raise CommandError("target_mode.mode_name", f"mode {m.mode} is named "
-                               f"{SYSTEM_MODES[m.mode]!r}, got {m.mode_name!r}", "bad_value")
+            raise CommandError(
+                "target_mode.mode_name",
+                f"mode {m.mode} is named {SYSTEM_MODES[m.mode]!r}, got {m.mode_name!r}",
+                "bad_value",
+            )
 
 
 class ChangeSystemMode_Result(Lenient):
@@ -60,5 +69,9 @@ class ChangeSystemMode_Feedback(Lenient):
     status: str = ""
 
 
-ChangeSystemMode = action("supervisor_interfaces/action/ChangeSystemMode", ChangeSystemMode_Goal,
-                          ChangeSystemMode_Result, ChangeSystemMode_Feedback)
+ChangeSystemMode = action(
+    "supervisor_interfaces/action/ChangeSystemMode",
+    ChangeSystemMode_Goal,
+    ChangeSystemMode_Result,
+    ChangeSystemMode_Feedback,
+)

@@ -43,9 +43,7 @@ def _floats(value: str) -> list[float]:
         try:
             out.append(float(p))
         except ValueError:
-            raise CommandError(
-                "value", f"item {i} ({p!r}) is not a number", "wrong_type"
-            ) from None
+            raise CommandError("value", f"item {i} ({p!r}) is not a number", "wrong_type") from None
     return out
 
 
@@ -60,15 +58,16 @@ def _one_float(value: str, what: str) -> float:
 
 def _in_range(x: float, lo: float, hi: float, what: str) -> float:
     if not lo <= x <= hi:
-        raise CommandError("value", f"{what} {x:g} is out of range [{lo:g}, {hi:g}]",
-                           "out_of_range")
+        raise CommandError(
+            "value", f"{what} {x:g} is out of range [{lo:g}, {hi:g}]", "out_of_range"
+        )
     return x
 
 
 def _flag(value: str, what: str) -> bool:
     v = value.strip()
     if v not in ("0", "1"):
-        raise CommandError("value", f"{what} takes \"1\" or \"0\", got {value!r}", "bad_enum")
+        raise CommandError("value", f'{what} takes "1" or "0", got {value!r}', "bad_enum")
     return v == "1"
 
 
@@ -82,8 +81,9 @@ def _gains(value: str, what: str, unit: str) -> tuple[float, ...]:
         )
     for i, x in enumerate(xs):
         if not math.isfinite(x) or x < 0:
-            raise CommandError("value", f"{what} item {i} must be finite and >= 0 {unit}, got {x}",
-                               "out_of_range")
+            raise CommandError(
+                "value", f"{what} item {i} must be finite and >= 0 {unit}, got {x}", "out_of_range"
+            )
     return tuple(xs)
 
 
@@ -104,8 +104,9 @@ def parse_property(property_type: str, value: str) -> PropertyValue:
         xs = _floats(value)
         if len(xs) != 7:
             raise CommandError(
-                "value", f"{property_type} takes \"x, y, z, qw, qx, qy, qz\" (7 numbers), "
-                f"got {len(xs)}", "bad_length",
+                "value",
+                f'{property_type} takes "x, y, z, qw, qx, qy, qz" (7 numbers), got {len(xs)}',
+                "bad_length",
             )
         check_finite("value", xs)
         check_unit_quaternion("value", xs[3:])
@@ -113,8 +114,9 @@ def parse_property(property_type: str, value: str) -> PropertyValue:
         return (*xs[:3], *(c / n for c in xs[3:]))
     if property_type == "ClearError":
         if value.strip():
-            raise CommandError("value", f"ClearError takes an empty string, got {value!r}",
-                               "bad_value")
+            raise CommandError(
+                "value", f"ClearError takes an empty string, got {value!r}", "bad_value"
+            )
         return None
     if property_type in ("EnableDrag", "EnableSleep"):
         return _flag(value, property_type)
@@ -122,8 +124,10 @@ def parse_property(property_type: str, value: str) -> PropertyValue:
         x = _one_float(value, "SwitchRunMode")
         if x not in (0.0, 1.0, 2.0, 3.0):
             raise CommandError(
-                "value", "SwitchRunMode takes 0 (position), 1 (joint impedance), 2 (drag) or "
-                f"3 (Cartesian impedance), got {value!r}", "bad_enum",
+                "value",
+                "SwitchRunMode takes 0 (position), 1 (joint impedance), 2 (drag) or "
+                f"3 (Cartesian impedance), got {value!r}",
+                "bad_enum",
             )
         return int(x)
     if property_type == "JointStiffness":
@@ -168,8 +172,13 @@ SetProperty = service("robot_interfaces/srv/SetProperty", SetProperty_Request, S
 
 # --- MoveRobot -----------------------------------------------------------------------
 
-MOVE_TYPES: Final = ("MoveJoint", "MoveLine", "StartJointStreaming", "StartEEPoseStreaming",
-                     "StopMove")
+MOVE_TYPES: Final = (
+    "MoveJoint",
+    "MoveLine",
+    "StartJointStreaming",
+    "StartEEPoseStreaming",
+    "StopMove",
+)
 GROUP_NAMES: Final = tuple(MOTION_GROUPS)
 #: Groups each MoveLine / StartEEPoseStreaming target may address, with its length.
 LINE_LENGTHS: Final = {"Primary": 7, "Secondary": 7, "BothArms": 14, "Torso": 3}
@@ -187,8 +196,9 @@ def check_joint_target(field: str, values: list[float]) -> None:
     check_finite(field, values)
     for i, v in enumerate(values):
         if not -PI <= v <= PI:
-            raise CommandError(f"{field}[{i}]", f"{v} rad is out of range [-pi, pi] rad",
-                               "out_of_range")
+            raise CommandError(
+                f"{field}[{i}]", f"{v} rad is out of range [-pi, pi] rad", "out_of_range"
+            )
 
 
 class MoveRobot_Goal(Strict):
@@ -217,8 +227,11 @@ class MoveRobot_Goal(Strict):
             check_joint_target("target", self.target)
         elif t == "MoveLine":
             if g not in LINE_LENGTHS:
-                raise CommandError("motion_group", "MoveLine takes Primary, Secondary, BothArms or "
-                                   f"Torso, got {g!r}", "bad_enum")
+                raise CommandError(
+                    "motion_group",
+                    f"MoveLine takes Primary, Secondary, BothArms or Torso, got {g!r}",
+                    "bad_enum",
+                )
             check_length("target", self.target, (LINE_LENGTHS[g],), f"MoveLine on {g}")
             if g == "Torso":
                 check_finite("target", self.target)
@@ -226,8 +239,11 @@ class MoveRobot_Goal(Strict):
                 check_arm_poses("target", self.target)
         else:
             if t == "StartEEPoseStreaming" and g not in EE_STREAM_LENGTHS:
-                raise CommandError("motion_group", "StartEEPoseStreaming takes Primary, Secondary "
-                                   f"or BothArms, got {g!r}", "bad_enum")
+                raise CommandError(
+                    "motion_group",
+                    f"StartEEPoseStreaming takes Primary, Secondary or BothArms, got {g!r}",
+                    "bad_enum",
+                )
             if self.target:
                 raise CommandError("target", f"must be empty for {t}", "bad_length")
 
@@ -250,16 +266,21 @@ class MoveRobot_Feedback(Lenient):
     state: str = ""
 
 
-MoveRobot = action("robot_interfaces/action/MoveRobot", MoveRobot_Goal, MoveRobot_Result,
-                   MoveRobot_Feedback)
+MoveRobot = action(
+    "robot_interfaces/action/MoveRobot", MoveRobot_Goal, MoveRobot_Result, MoveRobot_Feedback
+)
 
 # --- RobotServerState ----------------------------------------------------------------
 
 SERVER_STATUS: Final = ("Running", "Init", "Error", "Idle")
 RUN_MODE_NAMES: Final = ("Position", "Drag", "Impedance", "Sleep")
 #: motor_error_code values.
-MOTOR_ERRORS: Final = {0: "none", 10: "velocity error over limit", 20: "position error over limit",
-                       30: "master offline"}
+MOTOR_ERRORS: Final = {
+    0: "none",
+    10: "velocity error over limit",
+    20: "position error over limit",
+    30: "master offline",
+}
 
 
 @message("robot_interfaces/msg/RobotServerState")
@@ -304,8 +325,9 @@ class StreamingCommand(Strict):
 
     def __post_init__(self) -> None:
         if self.request_id < 1:
-            raise CommandError("request_id", "must be the id returned by Start*Streaming (>= 1)",
-                               "out_of_range")
+            raise CommandError(
+                "request_id", "must be the id returned by Start*Streaming (>= 1)", "out_of_range"
+            )
         if not (self.streaming_finished and not self.position):
             check_length("position", self.position, STREAM_LENGTHS, "a streaming frame")
         check_finite("position", self.position)

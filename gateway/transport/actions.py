@@ -129,12 +129,19 @@ class ActionServer:
     ``retain_s`` seconds (at most ``retain`` of them) so late ``get_result`` calls work.
     """
 
-    def __init__(self, node: Node, name: str, action: ActionType,
-                 execute: Callable[[ServerGoal], msgspec.Struct | None],
-                 accept: Callable[[Any], None] | None = None,
-                 on_cancel: Callable[[ServerGoal], bool] | None = None,
-                 clock: Clock = Time.now, retain_s: float = 900.0, retain: int = 1000,
-                 key_name: str | None = None) -> None:
+    def __init__(
+        self,
+        node: Node,
+        name: str,
+        action: ActionType,
+        execute: Callable[[ServerGoal], msgspec.Struct | None],
+        accept: Callable[[Any], None] | None = None,
+        on_cancel: Callable[[ServerGoal], bool] | None = None,
+        clock: Clock = Time.now,
+        retain_s: float = 900.0,
+        retain: int = 1000,
+        key_name: str | None = None,
+    ) -> None:
         self.node = node
         self.name = name
         self.action = action
@@ -150,9 +157,11 @@ class ActionServer:
         ns = node.namespace
         kn = key_name or name
         self._feedback_pub = node.session.declare_publisher(
-            action_key(kn, "feedback", ns), **_pub_qos())
+            action_key(kn, "feedback", ns), **_pub_qos()
+        )
         self._status_pub = node.session.declare_publisher(
-            action_key(kn, "status", ns), **_pub_qos())
+            action_key(kn, "status", ns), **_pub_qos()
+        )
         node._keep(self._feedback_pub)
         node._keep(self._status_pub)
         node.queryable(action_key(kn, "send_goal", ns), self._on_send_goal)
@@ -165,8 +174,9 @@ class ActionServer:
         stamp = self._clock()
 
         def refuse(message: str) -> None:
-            self.node.reply(query, SendGoalResponse(accepted=False, stamp=stamp,
-                                                    message=message), fmt)
+            self.node.reply(
+                query, SendGoalResponse(accepted=False, stamp=stamp, message=message), fmt
+            )
             log.info("%s: goal rejected: %s", self.name, message)
 
         try:
@@ -184,17 +194,25 @@ class ActionServer:
         goal_id = req.goal_id or uuid.uuid4().hex
         with self._lock:
             if goal_id in self._goals:
-                self.node.reply(query, SendGoalResponse(
-                    accepted=False, goal_id=goal_id, stamp=stamp,
-                    message=f"goal_id {goal_id} is already in use"), fmt)
+                self.node.reply(
+                    query,
+                    SendGoalResponse(
+                        accepted=False,
+                        goal_id=goal_id,
+                        stamp=stamp,
+                        message=f"goal_id {goal_id} is already in use",
+                    ),
+                    fmt,
+                )
                 return
             handle = ServerGoal(self, goal_id, goal, stamp)
             self._goals[goal_id] = handle
             self._prune()
         self.node.reply(query, SendGoalResponse(accepted=True, goal_id=goal_id, stamp=stamp), fmt)
         self._publish_status()
-        threading.Thread(target=self._run, args=(handle,), daemon=True,
-                         name=f"goal-{goal_id[:8]}").start()
+        threading.Thread(
+            target=self._run, args=(handle,), daemon=True, name=f"goal-{goal_id[:8]}"
+        ).start()
 
     def _run(self, handle: ServerGoal) -> None:
         if handle.status == STATUS_ACCEPTED:
@@ -205,8 +223,11 @@ class ActionServer:
             log.exception("%s: goal %s failed", self.name, handle.goal_id)
             result = None
             if handle.is_active:
-                self._finish(handle, STATUS_ABORTED, _result_with_message(
-                    self.action.Result, f"internal error: {e}"))
+                self._finish(
+                    handle,
+                    STATUS_ABORTED,
+                    _result_with_message(self.action.Result, f"internal error: {e}"),
+                )
             return
         if handle.is_active:
             if result is None:
@@ -251,9 +272,13 @@ class ActionServer:
         with self._lock:
             h = self._goals.get(req.goal_id)
             if h is None:
-                self.node.reply_err(query, "unknown_goal",
-                                    f"goal_id: no goal {req.goal_id} on {self.name}", "goal_id",
-                                    fmt)
+                self.node.reply_err(
+                    query,
+                    "unknown_goal",
+                    f"goal_id: no goal {req.goal_id} on {self.name}",
+                    "goal_id",
+                    fmt,
+                )
                 return
             with h._lock:
                 if h.is_active:
@@ -265,8 +290,10 @@ class ActionServer:
 
     def _feedback(self, h: ServerGoal, feedback: msgspec.Struct) -> None:
         fmt = self.node.output_format
-        self._feedback_pub.put(CODEC.encode(FeedbackMessage(goal_id=h.goal_id, feedback=feedback),
-                                            fmt), encoding=_enc(fmt))
+        self._feedback_pub.put(
+            CODEC.encode(FeedbackMessage(goal_id=h.goal_id, feedback=feedback), fmt),
+            encoding=_enc(fmt),
+        )
 
     def _set_status(self, h: ServerGoal, status: int) -> None:
         with h._lock:
@@ -296,8 +323,9 @@ class ActionServer:
         now = time.monotonic()
         ended = [g for g, t in self._ended_at.items() if now - t > self._retain_s]
         while len(self._ended_at) - len(ended) > self._retain:
-            oldest = min((g for g in self._ended_at if g not in ended),
-                         key=self._ended_at.__getitem__)
+            oldest = min(
+                (g for g in self._ended_at if g not in ended), key=self._ended_at.__getitem__
+            )
             ended.append(oldest)
         for g in ended:
             self._ended_at.pop(g, None)
@@ -305,11 +333,14 @@ class ActionServer:
 
     def _publish_status(self) -> None:
         with self._lock:
-            lst = [GoalStatus(goal_id=h.goal_id, stamp=h.stamp, status=h.status)
-                   for h in self._goals.values()]
+            lst = [
+                GoalStatus(goal_id=h.goal_id, stamp=h.stamp, status=h.status)
+                for h in self._goals.values()
+            ]
         fmt = self.node.output_format
-        self._status_pub.put(CODEC.encode(GoalStatusArray(status_list=lst), fmt),
-                             encoding=_enc(fmt))
+        self._status_pub.put(
+            CODEC.encode(GoalStatusArray(status_list=lst), fmt), encoding=_enc(fmt)
+        )
 
     def goals(self) -> list[ServerGoal]:
         with self._lock:
@@ -323,9 +354,12 @@ def _enc(fmt: Format) -> zenoh.Encoding:
 
 
 def _pub_qos() -> dict[str, Any]:
-    return dict(priority=zenoh.Priority.INTERACTIVE_HIGH, express=True,
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                reliability=zenoh.Reliability.RELIABLE)
+    return dict(
+        priority=zenoh.Priority.INTERACTIVE_HIGH,
+        express=True,
+        congestion_control=zenoh.CongestionControl.BLOCK,
+        reliability=zenoh.Reliability.RELIABLE,
+    )
 
 
 def _result_with_message(result_type: type[msgspec.Struct], message: str) -> msgspec.Struct:
@@ -341,8 +375,13 @@ def _result_with_message(result_type: type[msgspec.Struct], message: str) -> msg
 class ClientGoal:
     """A goal the client sent: follow its status and feedback, cancel it, get its result."""
 
-    def __init__(self, client: ActionClient, goal_id: str, stamp: Time,
-                 on_feedback: Callable[[Any], None] | None) -> None:
+    def __init__(
+        self,
+        client: ActionClient,
+        goal_id: str,
+        stamp: Time,
+        on_feedback: Callable[[Any], None] | None,
+    ) -> None:
         self.client = client
         self.goal_id = goal_id
         self.stamp = stamp
@@ -369,8 +408,12 @@ class ClientGoal:
             if left <= 0:
                 raise TimeoutError(f"goal {self.goal_id} did not end within {timeout:g} s")
             try:
-                raw = self.client.node.query(self.client.key("get_result"), _RawResult,
-                                             GetResultRequest(goal_id=self.goal_id), left)
+                raw = self.client.node.query(
+                    self.client.key("get_result"),
+                    _RawResult,
+                    GetResultRequest(goal_id=self.goal_id),
+                    left,
+                )
             except TimeoutError:
                 continue
             fmt = self.client.node.output_format
@@ -414,8 +457,13 @@ class ActionClient:
     def key(self, part: str) -> str:
         return action_key(self.name, part, self.node.namespace)
 
-    def send_goal(self, goal: msgspec.Struct, on_feedback: Callable[[Any], None] | None = None,
-                  timeout: float = 5.0, goal_id: str | None = None) -> ClientGoal:
+    def send_goal(
+        self,
+        goal: msgspec.Struct,
+        on_feedback: Callable[[Any], None] | None = None,
+        timeout: float = 5.0,
+        goal_id: str | None = None,
+    ) -> ClientGoal:
         """Send a goal; raises GoalRejected with the server's reason if not accepted."""
         goal_id = goal_id or uuid.uuid4().hex
         fmt = self.node.output_format
@@ -437,8 +485,9 @@ class ActionClient:
         return handle
 
     def cancel(self, goal_id: str = "", timeout: float = 5.0) -> CancelGoalResponse:
-        return self.node.query(self.key("cancel_goal"), CancelGoalResponse,
-                               CancelGoalRequest(goal_id=goal_id), timeout)
+        return self.node.query(
+            self.key("cancel_goal"), CancelGoalResponse, CancelGoalRequest(goal_id=goal_id), timeout
+        )
 
     def _on_feedback(self, sample: zenoh.Sample) -> None:
         body = _bytes(sample.payload)

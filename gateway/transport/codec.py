@@ -100,8 +100,7 @@ class Codec:
         key = (type_, fmt)
         d = self._decoders.get(key)
         if d is None:
-            d = (msgspec.msgpack.Decoder(type_) if fmt == "msgpack"
-                 else msgspec.json.Decoder(type_))
+            d = msgspec.msgpack.Decoder(type_) if fmt == "msgpack" else msgspec.json.Decoder(type_)
             self._decoders[key] = d
         return d
 

@@ -7,8 +7,8 @@ configuration file); the defaults never leave this machine.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Final, Literal
 
 import zenoh

@@ -36,18 +36,30 @@ T = TypeVar("T", bound=msgspec.Struct)
 #: batched) at high priority, so they never wait behind images; images are best effort
 #: and dropped under congestion rather than delaying anything.
 QOS: Final[dict[str, dict[str, Any]]] = {
-    "command": dict(priority=zenoh.Priority.INTERACTIVE_HIGH, express=True,
-                    congestion_control=zenoh.CongestionControl.BLOCK,
-                    reliability=zenoh.Reliability.RELIABLE),
-    "state": dict(priority=zenoh.Priority.DATA_HIGH, express=True,
-                  congestion_control=zenoh.CongestionControl.DROP,
-                  reliability=zenoh.Reliability.RELIABLE),
-    "sensor": dict(priority=zenoh.Priority.DATA, express=False,
-                   congestion_control=zenoh.CongestionControl.DROP,
-                   reliability=zenoh.Reliability.RELIABLE),
-    "image": dict(priority=zenoh.Priority.DATA_LOW, express=False,
-                  congestion_control=zenoh.CongestionControl.DROP,
-                  reliability=zenoh.Reliability.BEST_EFFORT),
+    "command": dict(
+        priority=zenoh.Priority.INTERACTIVE_HIGH,
+        express=True,
+        congestion_control=zenoh.CongestionControl.BLOCK,
+        reliability=zenoh.Reliability.RELIABLE,
+    ),
+    "state": dict(
+        priority=zenoh.Priority.DATA_HIGH,
+        express=True,
+        congestion_control=zenoh.CongestionControl.DROP,
+        reliability=zenoh.Reliability.RELIABLE,
+    ),
+    "sensor": dict(
+        priority=zenoh.Priority.DATA,
+        express=False,
+        congestion_control=zenoh.CongestionControl.DROP,
+        reliability=zenoh.Reliability.RELIABLE,
+    ),
+    "image": dict(
+        priority=zenoh.Priority.DATA_LOW,
+        express=False,
+        congestion_control=zenoh.CongestionControl.DROP,
+        reliability=zenoh.Reliability.BEST_EFFORT,
+    ),
 }
 QUERY_QOS: Final = dict(priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
 
@@ -105,8 +117,13 @@ class Publisher:
 class Node:
     """One Zenoh session with a namespace, an output format and the wire conventions."""
 
-    def __init__(self, session: zenoh.Session, namespace: str = "",
-                 output_format: Format = "msgpack", workers: int = 8) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        namespace: str = "",
+        output_format: Format = "msgpack",
+        workers: int = 8,
+    ) -> None:
         self.session = session
         self.namespace = check_namespace(namespace)
         self.output_format: Format = output_format
@@ -117,9 +134,15 @@ class Node:
         self._closed = False
 
     @classmethod
-    def open(cls, mode: Mode = "peer", listen: Sequence[str] = (), connect: Sequence[str] = (),
-             config_file: str | None = None, namespace: str = "",
-             output_format: Format = "msgpack") -> Node:
+    def open(
+        cls,
+        mode: Mode = "peer",
+        listen: Sequence[str] = (),
+        connect: Sequence[str] = (),
+        config_file: str | None = None,
+        namespace: str = "",
+        output_format: Format = "msgpack",
+    ) -> Node:
         return cls(open_session(mode, listen, connect, config_file), namespace, output_format)
 
     def __enter__(self) -> Node:
@@ -141,8 +164,13 @@ class Node:
     def publisher(self, name: str, qos: str = "state") -> Publisher:
         return self._keep(Publisher(self, self.key(name), qos))
 
-    def subscribe(self, name: str, type_: type[T], callback: Callable[[T], None],
-                  on_error: Callable[[str, PayloadError], None] | None = None) -> zenoh.Subscriber:
+    def subscribe(
+        self,
+        name: str,
+        type_: type[T],
+        callback: Callable[[T], None],
+        on_error: Callable[[str, PayloadError], None] | None = None,
+    ) -> zenoh.Subscriber:
         """Decode every sample on ``name`` as ``type_`` and hand it to ``callback``.
 
         A sample that does not decode (or breaks a command rule) goes to ``on_error``
@@ -170,31 +198,53 @@ class Node:
 
     # --- events ---------------------------------------------------------------------
 
-    def report(self, source: str, code: str, message: str, field: str = "",
-               level: str = "error", stamp: Time | None = None) -> None:
+    def report(
+        self,
+        source: str,
+        code: str,
+        message: str,
+        field: str = "",
+        level: str = "error",
+        stamp: Time | None = None,
+    ) -> None:
         """Publish an event on ``_gateway/events`` and log it."""
         if self._events is None:
             self._events = self._keep(
-                Publisher(self, gateway_key("events", self.namespace), "command"))
-        ev = Event(stamp=stamp or Time.now(), level=level, source=source, code=code,
-                   message=message, field=field)
-        getattr(log, "error" if level == "error" else level if level in ("info", "warning")
-                else "info")("%s: %s", source, message)
+                Publisher(self, gateway_key("events", self.namespace), "command")
+            )
+        ev = Event(
+            stamp=stamp or Time.now(),
+            level=level,
+            source=source,
+            code=code,
+            message=message,
+            field=field,
+        )
+        getattr(
+            log, "error" if level == "error" else level if level in ("info", "warning") else "info"
+        )("%s: %s", source, message)
         self._events.put(ev)
 
     # --- services -------------------------------------------------------------------
 
-    def serve(self, name: str, srv: ServiceType,
-              handler: Callable[[Any], msgspec.Struct], *, key: str | None = None
-              ) -> zenoh.Queryable:
+    def serve(
+        self,
+        name: str,
+        srv: ServiceType,
+        handler: Callable[[Any], msgspec.Struct],
+        *,
+        key: str | None = None,
+    ) -> zenoh.Queryable:
         """Serve ``name``: each valid request gets ``reply(handler(request))``; a request
         that does not decode gets ``reply_err({code, message, field})``; so does a handler
         that raises ``PayloadError`` or ``ServiceError``. Handlers run on a worker pool."""
-        return self.queryable(key or self.key(name), lambda q, p, f: self._serve_one(
-            name, srv, handler, q, p, f))
+        return self.queryable(
+            key or self.key(name), lambda q, p, f: self._serve_one(name, srv, handler, q, p, f)
+        )
 
-    def queryable(self, key: str, fn: Callable[[zenoh.Query, bytes, Format], None]
-                  ) -> zenoh.Queryable:
+    def queryable(
+        self, key: str, fn: Callable[[zenoh.Query, bytes, Format], None]
+    ) -> zenoh.Queryable:
         """A queryable whose work runs on the worker pool with the decoded format."""
         default = self.output_format
 
@@ -205,16 +255,28 @@ class Node:
 
         return self._keep(self.session.declare_queryable(key, on_query))
 
-    def _guarded(self, fn: Callable[[zenoh.Query, bytes, Format], None], query: zenoh.Query,
-                 payload: bytes, fmt: Format) -> None:
+    def _guarded(
+        self,
+        fn: Callable[[zenoh.Query, bytes, Format], None],
+        query: zenoh.Query,
+        payload: bytes,
+        fmt: Format,
+    ) -> None:
         try:
             fn(query, payload, fmt)
         except Exception as e:  # a bug must still answer the caller
             log.exception("query on %s failed", query.key_expr)
             self.reply_err(query, "internal", f"internal error: {e}", "", fmt)
 
-    def _serve_one(self, name: str, srv: ServiceType, handler: Callable[[Any], msgspec.Struct],
-                   query: zenoh.Query, payload: bytes, fmt: Format) -> None:
+    def _serve_one(
+        self,
+        name: str,
+        srv: ServiceType,
+        handler: Callable[[Any], msgspec.Struct],
+        query: zenoh.Query,
+        payload: bytes,
+        fmt: Format,
+    ) -> None:
         try:
             req = CODEC.decode(payload, srv.Request, fmt)
             resp = handler(req)
@@ -232,28 +294,48 @@ class Node:
         finally:
             query.drop()
 
-    def reply_err(self, query: zenoh.Query, code: str, message: str, field: str,
-                  fmt: Format) -> None:
+    def reply_err(
+        self, query: zenoh.Query, code: str, message: str, field: str, fmt: Format
+    ) -> None:
         try:
-            query.reply_err(CODEC.encode(ErrorReply(code=code, message=message, field=field),
-                                         fmt), encoding=encoding_of(fmt))
+            query.reply_err(
+                CODEC.encode(ErrorReply(code=code, message=message, field=field), fmt),
+                encoding=encoding_of(fmt),
+            )
         finally:
             query.drop()
 
-    def call(self, name: str, srv: ServiceType, request: msgspec.Struct | None = None,
-             timeout: float = 5.0, fmt: Format | None = None) -> Any:
+    def call(
+        self,
+        name: str,
+        srv: ServiceType,
+        request: msgspec.Struct | None = None,
+        timeout: float = 5.0,
+        fmt: Format | None = None,
+    ) -> Any:
         """Call a service and return its response; raises ServiceError on ``reply_err``
         and TimeoutError when nothing answers."""
         return self.query(self.key(name), srv.Response, request, timeout, fmt)
 
-    def query(self, key: str, response_type: type[T], request: object | None = None,
-              timeout: float = 5.0, fmt: Format | None = None) -> T:
+    def query(
+        self,
+        key: str,
+        response_type: type[T],
+        request: object | None = None,
+        timeout: float = 5.0,
+        fmt: Format | None = None,
+    ) -> T:
         fmt = fmt or self.output_format
         payload = CODEC.encode(request, fmt) if request is not None else None
         params = "" if payload is not None else f"?encoding={fmt}"
         replies = self.session.get(
-            key + params, payload=payload, encoding=encoding_of(fmt) if payload else None,
-            timeout=timeout, target=zenoh.QueryTarget.BEST_MATCHING, **QUERY_QOS)
+            key + params,
+            payload=payload,
+            encoding=encoding_of(fmt) if payload else None,
+            timeout=timeout,
+            target=zenoh.QueryTarget.BEST_MATCHING,
+            **QUERY_QOS,
+        )
         for reply in replies:
             if reply.ok is not None:
                 body = _bytes(reply.ok.payload)
