@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Final
+from typing import Final, Literal, get_args
 
 import msgspec
 
@@ -24,16 +24,21 @@ from .joints import MOTION_GROUPS
 
 # --- SetProperty -------------------------------------------------------------------
 
-PROPERTY_TYPES: Final = (
-    "SpeedRatio", "TcpPrimary", "TcpSecondary", "ClearError", "SafeLevel", "EnableDrag",
-    "EnableSleep", "SwitchRunMode", "JointStiffness", "JointDamping", "CartStiffness",
-    "CartDampingRatio",
-)  # fmt: skip
 
 #: SwitchRunMode values.
 RUN_MODES: Final = {0: "position", 1: "joint impedance", 2: "drag", 3: "Cartesian impedance"}
 
 PropertyValue = float | bool | int | tuple[float, ...] | None
+PropertyType = Literal[
+    "SpeedRatio", "TcpPrimary", "TcpSecondary", "ClearError", "SafeLevel", "EnableDrag",
+    "EnableSleep", "SwitchRunMode", "JointStiffness", "JointDamping", "CartStiffness",
+    "CartDampingRatio",
+]  # fmt: skip
+MoveType = Literal[
+    "MoveJoint", "MoveLine", "StartJointStreaming", "StartEEPoseStreaming", "StopMove"
+]
+MotionGroup = Literal["Primary", "Secondary", "BothArms", "Torso", "WholeBody"]
+PROPERTY_TYPES: Final = get_args(PropertyType)
 
 
 def _floats(value: str) -> list[float]:
@@ -149,7 +154,7 @@ def parse_property(property_type: str, value: str) -> PropertyValue:
 class SetProperty_Request(Strict):
     """Set one run-time property. ``value`` is always a string; see ``parse_property``."""
 
-    property_type: str
+    property_type: PropertyType
     value: str = ""
 
     def __post_init__(self) -> None:
@@ -172,13 +177,7 @@ SetProperty = service("robot_interfaces/srv/SetProperty", SetProperty_Request, S
 
 # --- MoveRobot -----------------------------------------------------------------------
 
-MOVE_TYPES: Final = (
-    "MoveJoint",
-    "MoveLine",
-    "StartJointStreaming",
-    "StartEEPoseStreaming",
-    "StopMove",
-)
+MOVE_TYPES: Final = get_args(MoveType)
 GROUP_NAMES: Final = tuple(MOTION_GROUPS)
 #: Groups each MoveLine / StartEEPoseStreaming target may address, with its length.
 LINE_LENGTHS: Final = {"Primary": 7, "Secondary": 7, "BothArms": 14, "Torso": 3}
@@ -213,8 +212,8 @@ class MoveRobot_Goal(Strict):
     * StopMove: empty; stops the current motion and drops the queue.
     """
 
-    type: str
-    motion_group: str
+    type: MoveType
+    motion_group: MotionGroup
     target: list[float] = msgspec.field(default_factory=list)
 
     def __post_init__(self) -> None:

@@ -73,7 +73,12 @@ def _translate(err: msgspec.ValidationError) -> PayloadError:
         field = _join(path, u.group("f"))
         return PayloadError("missing_field", f"{field}: required field is missing", field)
     field = path.lstrip(".")
-    code = "out_of_range" if (">=" in bare or "<=" in bare) else "wrong_type"
+    if bare.startswith("Invalid enum value"):
+        code = "bad_enum"
+    elif ">=" in bare or "<=" in bare:
+        code = "out_of_range"
+    else:
+        code = "wrong_type"
     return PayloadError(code, f"{field}: {bare}" if field else bare, field)
 
 

@@ -1,0 +1,1 @@
+"""``rgw``: run the gateway and talk to it from the shell."""
