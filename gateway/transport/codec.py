@@ -57,7 +57,20 @@ def _join(path: str, name: str) -> str:
     return f"{path}.{name}" if path else name
 
 
-def _translate(err: msgspec.ValidationError) -> PayloadError:
+def _allowed(type_: object, path: str) -> tuple[object, ...]:
+    """The values a Literal field at ``path`` (``.a.b``) of ``type_`` allows, if any."""
+    info: Any = msgspec.inspect.type_info(type_)  # type: ignore[arg-type]
+    for part in path.lstrip(".").split("."):
+        if not isinstance(info, msgspec.inspect.StructType):
+            return ()
+        f = next((f for f in info.fields if f.encode_name == part.split("[")[0]), None)
+        if f is None:
+            return ()
+        info = f.type
+    return tuple(info.values) if isinstance(info, msgspec.inspect.LiteralType) else ()
+
+
+def _translate(err: msgspec.ValidationError, type_: object = None) -> PayloadError:
     cause = err.__cause__
     text = str(err)
     m = _PATH_RE.search(text)
@@ -74,6 +87,9 @@ def _translate(err: msgspec.ValidationError) -> PayloadError:
         return PayloadError("missing_field", f"{field}: required field is missing", field)
     field = path.lstrip(".")
     if bare.startswith("Invalid enum value"):
+        allowed = _allowed(type_, path) if type_ is not None else ()
+        if allowed:
+            bare += "; must be one of " + ", ".join(repr(a) for a in allowed)
         code = "bad_enum"
     elif ">=" in bare or "<=" in bare:
         code = "out_of_range"
@@ -116,7 +132,7 @@ class Codec:
         try:
             return cast(T, self.decoder(type_, fmt).decode(payload))
         except msgspec.ValidationError as e:
-            raise _translate(e) from e
+            raise _translate(e, type_) from e
         except msgspec.DecodeError as e:
             raise PayloadError("malformed", f"payload is not valid {fmt}: {e}") from e
 

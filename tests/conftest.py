@@ -1,0 +1,100 @@
+"""Shared fixtures: free loopback ports, gateways in-process and as subprocesses.
+
+Everything stays on 127.0.0.1 with multicast scouting off (the project's defaults).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from backends import NullBackend
+from gateway.client import Robot, connect
+from gateway.server import Gateway
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def locator(port: int) -> str:
+    return f"tcp/127.0.0.1:{port}"
+
+
+@pytest.fixture
+def port() -> int:
+    return free_port()
+
+
+@pytest.fixture
+def gateway(port: int, tmp_path: Path) -> Iterator[Gateway]:
+    gw = Gateway(NullBackend(), listen=[locator(port)], state_dir=tmp_path)
+    try:
+        yield gw
+    finally:
+        gw.close()
+
+
+@pytest.fixture
+def robot(gateway: Gateway, port: int) -> Iterator[Robot]:
+    with connect(locator(port), timeout=10) as r:
+        yield r
+
+
+class GatewayProcess:
+    """``rgw serve`` in a subprocess, ended by its pid."""
+
+    def __init__(self, port: int, state_dir: Path, *extra: str) -> None:
+        self.port = port
+        self.locator = locator(port)
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "cli.main", "serve", "--listen", self.locator,
+             "--state-dir", str(state_dir), *extra],
+            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+    def wait_ready(self, namespace: str = "", timeout: float = 20.0) -> None:
+        with connect(self.locator, namespace=namespace, timeout=timeout):
+            pass
+
+    def stop(self) -> str:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        out = self.proc.stdout.read() if self.proc.stdout else ""
+        return out
+
+
+@pytest.fixture
+def gateway_process(tmp_path: Path) -> Iterator[GatewayProcess]:
+    gp = GatewayProcess(free_port(), tmp_path)
+    try:
+        gp.wait_ready()
+        yield gp
+    finally:
+        gp.stop()
+
+
+def wait_until(pred, timeout: float = 5.0, interval: float = 0.01) -> bool:  # type: ignore[no-untyped-def]
+    """Poll ``pred`` until true or ``timeout``; returns the last value."""
+    deadline = time.monotonic() + timeout
+    while True:
+        v = pred()
+        if v or time.monotonic() > deadline:
+            return bool(v)
+        time.sleep(interval)
