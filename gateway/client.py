@@ -27,6 +27,7 @@ from collections.abc import AsyncIterator, Callable, Sequence
 from typing import Any
 
 import msgspec
+import zenoh
 
 from schemas import (
     ACTIONS,
@@ -237,15 +238,20 @@ def connect(
     Raises GatewayNotFound when nothing answers within ``timeout`` seconds.
     """
     eps = [endpoint] if isinstance(endpoint, str) else list(endpoint)
-    node = Node.open(
-        mode="client",
-        connect=eps,
-        config_file=config_file,
-        namespace=namespace,
-        output_format=encoding,
-    )
+    where = ", ".join(eps)
+    deadline = time.monotonic() + timeout
+    while True:  # a client session fails at once while nothing listens yet: retry
+        try:
+            node = Node.open(mode="client", connect=eps, config_file=config_file,
+                             namespace=namespace, output_format=encoding)
+            break
+        except zenoh.ZError as e:
+            if time.monotonic() >= deadline:
+                raise GatewayNotFound(f"cannot reach {where} within {timeout:g} s ({e}); "
+                                      "is `rgw serve` running there?") from None
+            time.sleep(0.05)
     try:
-        info = _wait_info(node, timeout, ", ".join(eps))
+        info = _wait_info(node, max(0.1, deadline - time.monotonic()), where)
     except BaseException:
         node.close()
         raise

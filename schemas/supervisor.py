@@ -26,7 +26,7 @@ class SystemMode(Strict):
     (all services stopped) and its ``mode_name``."""
 
     mode: int = 0
-    mode_name: str = "UNDEFINED"
+    mode_name: str = ""
 
     @classmethod
     def of(cls, mode: int) -> SystemMode:

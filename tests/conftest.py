@@ -59,10 +59,12 @@ class GatewayProcess:
         self.port = port
         self.locator = locator(port)
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.log_path = state_dir / f"gateway-{port}.log"
+        self._log = self.log_path.open("w")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "cli.main", "serve", "--listen", self.locator,
              "--state-dir", str(state_dir), *extra],
-            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            cwd=ROOT, env=env, stdout=self._log, stderr=subprocess.STDOUT)
 
     def wait_ready(self, namespace: str = "", timeout: float = 20.0) -> None:
         with connect(self.locator, namespace=namespace, timeout=timeout):
@@ -76,8 +78,8 @@ class GatewayProcess:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-        out = self.proc.stdout.read() if self.proc.stdout else ""
-        return out
+        self._log.close()
+        return self.log_path.read_text()
 
 
 @pytest.fixture

@@ -82,7 +82,7 @@ def move_goal(draw: st.DrawFn) -> S.MoveRobot_Goal:
             for _ in range(S.LINE_LENGTHS[g] // 7):
                 p = draw(st.lists(st.floats(-1, 1), min_size=3, max_size=3))
                 q = draw(unit_quat())
-                target += p + [q[3], q[0], q[1], q[2]]
+                target += [*p, q[3], q[0], q[1], q[2]]
     return S.MoveRobot_Goal(type=t, motion_group=g, target=target)
 
 
