@@ -30,8 +30,9 @@ def query(session: zenoh.Session, key: str, body: object | None = None, timeout:
     """One query; returns ("ok", payload) or ("err", payload)."""
     payload = json.dumps(body).encode() if body is not None else None
     selector = key if payload is not None else key + "?encoding=json"
-    for reply in session.get(selector, payload=payload, encoding=JSON if payload else None,
-                             timeout=timeout):
+    for reply in session.get(
+        selector, payload=payload, encoding=JSON if payload else None, timeout=timeout
+    ):
         if reply.ok is not None:
             return "ok", json.loads(reply.ok.payload.to_bytes())
         return "err", json.loads(reply.err.payload.to_bytes())
@@ -41,8 +42,10 @@ def query(session: zenoh.Session, key: str, body: object | None = None, timeout:
 def main() -> None:
     with zenoh.open(config()) as session:
         kind, info = query(session, "_gateway/info")
-        print(f"gateway {info['version']} (contract {info['contract_version']}), backend "
-              f"{info['backend']}, {len(info['endpoints'])} endpoints")
+        print(
+            f"gateway {info['version']} (contract {info['contract_version']}), backend "
+            f"{info['backend']}, {len(info['endpoints'])} endpoints"
+        )
 
         kind, reply = query(session, "mapping_node/set_map_name", {"map_name": "../../etc"})
         print(f"set_map_name('../../etc') -> {kind}: {reply}")
@@ -59,11 +62,13 @@ def main() -> None:
 
         sub = session.declare_subscriber(f"{action}/_action/feedback", on_feedback)
         goal = {"target_mode": {"mode": 3, "mode_name": "MAPPING"}, "startup": False}
-        kind, reply = query(session, f"{action}/_action/send_goal",
-                            {"goal_id": goal_id, "goal": goal})
+        kind, reply = query(
+            session, f"{action}/_action/send_goal", {"goal_id": goal_id, "goal": goal}
+        )
         print(f"send_goal -> accepted={reply['accepted']} {reply['message']}")
-        kind, reply = query(session, f"{action}/_action/get_result", {"goal_id": goal_id},
-                            timeout=60)
+        kind, reply = query(
+            session, f"{action}/_action/get_result", {"goal_id": goal_id}, timeout=60
+        )
         print(f"result: status {reply['status']}, {reply['result']}")
         done.set()
         sub.undeclare()

@@ -242,13 +242,20 @@ def connect(
     deadline = time.monotonic() + timeout
     while True:  # a client session fails at once while nothing listens yet: retry
         try:
-            node = Node.open(mode="client", connect=eps, config_file=config_file,
-                             namespace=namespace, output_format=encoding)
+            node = Node.open(
+                mode="client",
+                connect=eps,
+                config_file=config_file,
+                namespace=namespace,
+                output_format=encoding,
+            )
             break
         except zenoh.ZError as e:
             if time.monotonic() >= deadline:
-                raise GatewayNotFound(f"cannot reach {where} within {timeout:g} s ({e}); "
-                                      "is `rgw serve` running there?") from None
+                raise GatewayNotFound(
+                    f"cannot reach {where} within {timeout:g} s ({e}); "
+                    "is `rgw serve` running there?"
+                ) from None
             time.sleep(0.05)
     try:
         info = _wait_info(node, max(0.1, deadline - time.monotonic()), where)

@@ -12,8 +12,12 @@ import msgspec
 from ._base import ACTIONS, MESSAGES, SERVICES, STRUCTS
 from .catalog import ENDPOINTS
 
-KIND = {"pub": "topic, robot publishes", "sub": "topic, robot subscribes (command)",
-        "srv": "service", "act": "action"}
+KIND = {
+    "pub": "topic, robot publishes",
+    "sub": "topic, robot subscribes (command)",
+    "srv": "service",
+    "act": "action",
+}
 
 
 def _fields(t: type[msgspec.Struct]) -> str:
@@ -38,12 +42,17 @@ def render() -> str:
     for e in ENDPOINTS:
         if e.section != section:
             section = e.section
-            out += [f"## {section}", "", "| name | sim twin | kind | type | since | what |",
-                    "|---|---|---|---|---|---|"]
+            out += [
+                f"## {section}",
+                "",
+                "| name | sim twin | kind | type | since | what |",
+                "|---|---|---|---|---|---|",
+            ]
         twin = f"`{e.twin}`" if e.twin else "-"
         alias = f" (alias `{', '.join(e.aliases)}`)" if e.aliases else ""
-        out.append(f"| `{e.name}`{alias} | {twin} | {e.kind} | `{e.type}` | {e.since} | "
-                   f"{e.summary} |")
+        out.append(
+            f"| `{e.name}`{alias} | {twin} | {e.kind} | `{e.type}` | {e.since} | {e.summary} |"
+        )
         nxt = ENDPOINTS.index(e) + 1
         if nxt == len(ENDPOINTS) or ENDPOINTS[nxt].section != section:
             out.append("")
@@ -53,10 +62,17 @@ def render() -> str:
     for name, s in sorted(SERVICES.items()):
         out.append(f"| `{name}` | request {_fields(s.Request)}; response {_fields(s.Response)} |")
     for name, a in sorted(ACTIONS.items()):
-        out.append(f"| `{name}` | goal {_fields(a.Goal)}; result {_fields(a.Result)}; "
-                   f"feedback {_fields(a.Feedback)} |")
-    out += ["", "## Checked command variants", "",
-            "Command topics whose ROS type is a standard one are checked by these rules:", ""]
+        out.append(
+            f"| `{name}` | goal {_fields(a.Goal)}; result {_fields(a.Result)}; "
+            f"feedback {_fields(a.Feedback)} |"
+        )
+    out += [
+        "",
+        "## Checked command variants",
+        "",
+        "Command topics whose ROS type is a standard one are checked by these rules:",
+        "",
+    ]
     for e in ENDPOINTS:
         if e.command:
             doc = (STRUCTS[e.command].__doc__ or "").strip().replace("\n", " ")

@@ -62,9 +62,22 @@ class GatewayProcess:
         self.log_path = state_dir / f"gateway-{port}.log"
         self._log = self.log_path.open("w")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "cli.main", "serve", "--listen", self.locator,
-             "--state-dir", str(state_dir), *extra],
-            cwd=ROOT, env=env, stdout=self._log, stderr=subprocess.STDOUT)
+            [
+                sys.executable,
+                "-m",
+                "cli.main",
+                "serve",
+                "--listen",
+                self.locator,
+                "--state-dir",
+                str(state_dir),
+                *extra,
+            ],
+            cwd=ROOT,
+            env=env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+        )
 
     def wait_ready(self, namespace: str = "", timeout: float = 20.0) -> None:
         with connect(self.locator, namespace=namespace, timeout=timeout):

@@ -29,8 +29,7 @@ def conf() -> zenoh.Config:
 
 
 def q(s, k, body=None, timeout=10.0, raw=None):
-    payload = raw if raw is not None else (json.dumps(body).encode() if body is not None
-                                           else None)
+    payload = raw if raw is not None else (json.dumps(body).encode() if body is not None else None)
     sel = key(k) if payload is not None else key(k) + "?encoding=json"
     for r in s.get(sel, payload=payload, encoding=JSON if payload else None, timeout=timeout):
         if r.ok is not None:
@@ -57,20 +56,35 @@ with zenoh.open(conf()) as s:
 
     act = "supervisor/change_system_mode/_action/"
     feedback, status = [], []
-    subs = [s.declare_subscriber(key(act + "feedback"),
-                                 lambda x: feedback.append(json.loads(x.payload.to_bytes()))),
-            s.declare_subscriber(key(act + "status"),
-                                 lambda x: status.append(json.loads(x.payload.to_bytes())))]
+    subs = [
+        s.declare_subscriber(
+            key(act + "feedback"), lambda x: feedback.append(json.loads(x.payload.to_bytes()))
+        ),
+        s.declare_subscriber(
+            key(act + "status"), lambda x: status.append(json.loads(x.payload.to_bytes()))
+        ),
+    ]
     time.sleep(0.2)  # let the subscriptions reach the gateway before the goal
     out("rejected", **q(s, act + "send_goal", {"goal": {"target_mode": {"mode": 42}}}))
     gid = uuid.uuid4().hex
-    out("accepted", **q(s, act + "send_goal",
-                        {"goal_id": gid, "goal": {"target_mode": {"mode": 1}, "startup": True}}))
+    out(
+        "accepted",
+        **q(
+            s,
+            act + "send_goal",
+            {"goal_id": gid, "goal": {"target_mode": {"mode": 1}, "startup": True}},
+        ),
+    )
     res = q(s, act + "get_result", {"goal_id": gid}, timeout=30)
     mine = [f for f in feedback if f["goal_id"] == gid]
-    out("result", **res, feedback=mine,
-        statuses=sorted({st["status"] for a in status for st in a["status_list"]
-                         if st["goal_id"] == gid}))
+    out(
+        "result",
+        **res,
+        feedback=mine,
+        statuses=sorted(
+            {st["status"] for a in status for st in a["status_list"] if st["goal_id"] == gid}
+        ),
+    )
     out("result_again", **q(s, act + "get_result", {"goal_id": gid}))
     out("cancel_terminated", **q(s, act + "cancel_goal", {"goal_id": gid}))
     out("cancel_unknown", **q(s, act + "cancel_goal", {"goal_id": uuid.uuid4().hex}))
@@ -79,8 +93,9 @@ with zenoh.open(conf()) as s:
     out("cancel", **q(s, act + "cancel_goal", {"goal_id": gid2}))
     out("canceled_result", **q(s, act + "get_result", {"goal_id": gid2}, timeout=30))
     events = []
-    ev_sub = s.declare_subscriber(key("_gateway/events"),
-                                  lambda x: events.append(json.loads(x.payload.to_bytes())))
+    ev_sub = s.declare_subscriber(
+        key("_gateway/events"), lambda x: events.append(json.loads(x.payload.to_bytes()))
+    )
     time.sleep(0.2)
     s.put(key("control/cmd_vel"), json.dumps({"linear": {"x": 5.0}}).encode(), encoding=JSON)
     t = time.monotonic()

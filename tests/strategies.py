@@ -45,7 +45,8 @@ def from_info(info: Any) -> st.SearchStrategy[Any]:
 
 def unit_quat() -> st.SearchStrategy[list[float]]:
     v = st.lists(st.floats(-1, 1), min_size=4, max_size=4).filter(
-        lambda q: math.sqrt(sum(c * c for c in q)) > 0.1)
+        lambda q: math.sqrt(sum(c * c for c in q)) > 0.1
+    )
     return v.map(lambda q: [c / math.sqrt(sum(x * x for x in q)) for c in q])
 
 
@@ -60,10 +61,14 @@ map_name = st.from_regex(r"[A-Za-z0-9_]{1,64}", fullmatch=True)
 
 def planar_pose() -> st.SearchStrategy[S.Pose]:
     return st.builds(
-        lambda x, y, yaw: S.Pose(position=S.Point(x=x, y=y, z=0.0),
-                                 orientation=S.Quaternion(z=math.sin(yaw / 2),
-                                                          w=math.cos(yaw / 2))),
-        st.floats(-50, 50), st.floats(-50, 50), angle)
+        lambda x, y, yaw: S.Pose(
+            position=S.Point(x=x, y=y, z=0.0),
+            orientation=S.Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
+        ),
+        st.floats(-50, 50),
+        st.floats(-50, 50),
+        angle,
+    )
 
 
 @st.composite
@@ -73,8 +78,9 @@ def move_goal(draw: st.DrawFn) -> S.MoveRobot_Goal:
     g = draw(st.sampled_from(groups.get(t, list(S.GROUP_NAMES))))
     target: list[float] = []
     if t == "MoveJoint":
-        target = draw(st.lists(angle, min_size=len(S.MOTION_GROUPS[g]),
-                               max_size=len(S.MOTION_GROUPS[g])))
+        target = draw(
+            st.lists(angle, min_size=len(S.MOTION_GROUPS[g]), max_size=len(S.MOTION_GROUPS[g]))
+        )
     elif t == "MoveLine":
         if g == "Torso":
             target = draw(st.lists(st.floats(-2, 2), min_size=3, max_size=3))
@@ -103,8 +109,7 @@ def property_request(draw: st.DrawFn) -> S.SetProperty_Request:
         v = draw(st.sampled_from(["0", "1", "2", "3"]))
     elif t in ("JointStiffness", "JointDamping"):
         n = draw(st.sampled_from([1, 14]))
-        v = ", ".join(repr(x) for x in draw(st.lists(st.floats(0, 1000), min_size=n,
-                                                      max_size=n)))
+        v = ", ".join(repr(x) for x in draw(st.lists(st.floats(0, 1000), min_size=n, max_size=n)))
     else:
         v = repr(draw(st.floats(0, 1000)))
     return S.SetProperty_Request(property_type=t, value=v)
@@ -136,34 +141,49 @@ COMMAND_STRATEGIES: dict[type, st.SearchStrategy[Any]] = {
     S.MoveRobot_Goal: move_goal(),
     S.SetProperty_Request: property_request(),
     S.StreamingCommand: st.builds(
-        lambda rid, fin, n, xs: S.StreamingCommand(request_id=rid, streaming_finished=fin,
-                                                   position=xs[:n]),
-        st.integers(1, 2**63), st.booleans(), st.sampled_from(S.STREAM_LENGTHS),
-        st.lists(finite, min_size=20, max_size=20)),
+        lambda rid, fin, n, xs: S.StreamingCommand(
+            request_id=rid, streaming_finished=fin, position=xs[:n]
+        ),
+        st.integers(1, 2**63),
+        st.booleans(),
+        st.sampled_from(S.STREAM_LENGTHS),
+        st.lists(finite, min_size=20, max_size=20),
+    ),
     S.HandCommand: hand_command(),
-    S.GripperCommand: st.builds(lambda h, p: S.GripperCommand(header=h, position=[p]), header(),
-                                pct),
-    S.VelocityCommand: st.builds(lambda x, z: S.VelocityCommand(linear=S.Vector3(x=x),
-                                                                angular=S.Vector3(z=z)),
-                                 st.floats(-1, 1), st.floats(-1, 1)),
+    S.GripperCommand: st.builds(
+        lambda h, p: S.GripperCommand(header=h, position=[p]), header(), pct
+    ),
+    S.VelocityCommand: st.builds(
+        lambda x, z: S.VelocityCommand(linear=S.Vector3(x=x), angular=S.Vector3(z=z)),
+        st.floats(-1, 1),
+        st.floats(-1, 1),
+    ),
     S.OmniChassisCommand: st.builds(
-        lambda h, p, s: S.OmniChassisCommand(header=h, position=p, speed=s), header(),
+        lambda h, p, s: S.OmniChassisCommand(header=h, position=p, speed=s),
+        header(),
         st.lists(st.floats(-math.pi / 2, math.pi / 2), min_size=4, max_size=4),
-        st.lists(st.floats(-1, 1), min_size=4, max_size=4)),
-    S.NavGoal: st.builds(lambda p, f: S.NavGoal(header=S.Header(frame_id=f), pose=p),
-                         planar_pose(), st.sampled_from(["", "map"])),
+        st.lists(st.floats(-1, 1), min_size=4, max_size=4),
+    ),
+    S.NavGoal: st.builds(
+        lambda p, f: S.NavGoal(header=S.Header(frame_id=f), pose=p),
+        planar_pose(),
+        st.sampled_from(["", "map"]),
+    ),
     S.RelativeGoal: st.builds(lambda p: S.RelativeGoal(pose=p), planar_pose()),
     S.SetMapName_Request: st.builds(S.SetMapName_Request, map_name=map_name),
     S.LoadMap_Request: st.builds(S.LoadMap_Request, map_name=map_name),
     S.DeleteMap_Request: st.builds(S.DeleteMap_Request, map_name=map_name),
     S.SetPose_Request: st.builds(
         lambda p, c: S.SetPose_Request(pose=S.PoseWithCovariance(pose=p, covariance=c)),
-        planar_pose(), st.lists(st.floats(0, 10), min_size=36, max_size=36)),
+        planar_pose(),
+        st.lists(st.floats(0, 10), min_size=36, max_size=36),
+    ),
     S.ChangeSystemMode_Goal: st.builds(
         lambda m, s: S.ChangeSystemMode_Goal(target_mode=S.SystemMode.of(m), startup=s),
-        st.sampled_from(S.TARGET_MODES), st.booleans()),
-    S.CancelGoalRequest: st.builds(S.CancelGoalRequest, goal_id=st.one_of(st.just(""),
-                                                                          goal_id())),
+        st.sampled_from(S.TARGET_MODES),
+        st.booleans(),
+    ),
+    S.CancelGoalRequest: st.builds(S.CancelGoalRequest, goal_id=st.one_of(st.just(""), goal_id())),
     S.GetResultRequest: st.builds(S.GetResultRequest, goal_id=goal_id()),
 }
 

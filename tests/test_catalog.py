@@ -61,12 +61,17 @@ def test_served_names_follow_the_profile() -> None:
 
 def test_interface_doc_is_current() -> None:
     assert (ROOT / "docs" / "interface.md").read_text(encoding="utf-8") == docs.render(), (
-        "docs/interface.md is stale: run `make docs`")
+        "docs/interface.md is stale: run `make docs`"
+    )
 
 
 def test_json_schema_folder_is_current(tmp_path: Path) -> None:
-    subprocess.run([sys.executable, "-m", "cli.main", "schema", "--all", "--out", str(tmp_path)],
-                   cwd=ROOT, check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "cli.main", "schema", "--all", "--out", str(tmp_path)],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+    )
     ours = {p.name: p.read_text() for p in (ROOT / "docs" / "schema").glob("*.json")}
     fresh = {p.name: p.read_text() for p in tmp_path.glob("*.json")}
     assert ours == fresh, "docs/schema is stale: run `make docs`"
@@ -77,8 +82,13 @@ def test_json_schema_folder_is_current(tmp_path: Path) -> None:
 
 
 def test_rgw_list_json_lists_all_71_names() -> None:
-    out = subprocess.run([sys.executable, "-m", "cli.main", "list", "--json"], cwd=ROOT,
-                         check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "cli.main", "list", "--json"],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     rows = json.loads(out)
     assert len(rows) == 71
     assert {r["name"] for r in rows} == set(S.all_names())

@@ -16,8 +16,12 @@ def test_plain_zenoh_json_client(tmp_path: Path) -> None:
     gp = GatewayProcess(free_port(), tmp_path, "--encoding", "json")
     try:
         gp.wait_ready()
-        proc = subprocess.run([sys.executable, str(ROOT / "tests" / "plain_client.py"),
-                               gp.locator, ""], capture_output=True, text=True, timeout=120)
+        proc = subprocess.run(
+            [sys.executable, str(ROOT / "tests" / "plain_client.py"), gp.locator, ""],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
     finally:
         log = gp.stop()
     assert proc.returncode == 0, proc.stderr + log
@@ -29,9 +33,11 @@ def test_plain_zenoh_json_client(tmp_path: Path) -> None:
     assert info["ok"]["names"] == "plain"  # the null backend has no simulator
     assert len(info["ok"]["endpoints"]) == 58  # 57 and the /auto_charging alias
 
-    for step, field, code in (("bad_request", "map_name", "bad_value"),
-                              ("unknown_field", "x", "unknown_field"),
-                              ("malformed", "", "malformed")):
+    for step, field, code in (
+        ("bad_request", "map_name", "bad_value"),
+        ("unknown_field", "x", "unknown_field"),
+        ("malformed", "", "malformed"),
+    ):
         s = steps[step]
         assert s["encoding"] == "application/json", step
         assert s["err"]["field"] == field and s["err"]["code"] == code, s
@@ -71,8 +77,11 @@ def test_startup_mode_survives_a_restart(tmp_path) -> None:  # type: ignore[no-u
     try:
         gp.wait_ready()
         with connect(gp.locator) as robot:
-            r = robot.action("/supervisor/change_system_mode",
-                             {"target_mode": {"mode": 4}, "startup": True}, timeout=30)
+            r = robot.action(
+                "/supervisor/change_system_mode",
+                {"target_mode": {"mode": 4}, "startup": True},
+                timeout=30,
+            )
             assert r.status == 4
     finally:
         gp.stop()

@@ -57,7 +57,7 @@ from schemas import (
 
 from .codec import CODEC, Format, PayloadError, format_of
 from .keys import action_key
-from .node import Node, ServiceError, _bytes
+from .node import Node, ServiceError, _bytes, encoding_of
 
 log = logging.getLogger("robot_gateway.actions")
 
@@ -167,6 +167,8 @@ class ActionServer:
         node.queryable(action_key(kn, "send_goal", ns), self._on_send_goal)
         node.queryable(action_key(kn, "cancel_goal", ns), self._on_cancel_goal)
         node.queryable(action_key(kn, "get_result", ns), self._on_get_result)
+        self._closed = False
+        node._keep(self)  # closed before its publishers: cancels what still runs
 
     # --- queries ----------------------------------------------------------------------
 
@@ -289,11 +291,21 @@ class ActionServer:
     # --- goal life --------------------------------------------------------------------
 
     def _feedback(self, h: ServerGoal, feedback: msgspec.Struct) -> None:
+        if self._closed:
+            return
         fmt = self.node.output_format
-        self._feedback_pub.put(
+        self._put(
+            self._feedback_pub,
             CODEC.encode(FeedbackMessage(goal_id=h.goal_id, feedback=feedback), fmt),
-            encoding=_enc(fmt),
+            fmt,
         )
+
+    def _put(self, pub: zenoh.Publisher, payload: bytes, fmt: Format) -> None:
+        try:
+            pub.put(payload, encoding=encoding_of(fmt))
+        except zenoh.ZError:
+            if not self._closed:  # closing races with a goal's last words: drop them
+                raise
 
     def _set_status(self, h: ServerGoal, status: int) -> None:
         with h._lock:
@@ -333,24 +345,24 @@ class ActionServer:
 
     def _publish_status(self) -> None:
         with self._lock:
+            if self._closed:
+                return
             lst = [
                 GoalStatus(goal_id=h.goal_id, stamp=h.stamp, status=h.status)
                 for h in self._goals.values()
             ]
         fmt = self.node.output_format
-        self._status_pub.put(
-            CODEC.encode(GoalStatusArray(status_list=lst), fmt), encoding=_enc(fmt)
-        )
+        self._put(self._status_pub, CODEC.encode(GoalStatusArray(status_list=lst), fmt), fmt)
+
+    def close(self) -> None:
+        """Ask every running goal to stop; nothing is published from here on."""
+        self._closed = True
+        for h in self.goals():
+            h._cancel.set()
 
     def goals(self) -> list[ServerGoal]:
         with self._lock:
             return list(self._goals.values())
-
-
-def _enc(fmt: Format) -> zenoh.Encoding:
-    from .node import encoding_of
-
-    return encoding_of(fmt)
 
 
 def _pub_qos() -> dict[str, Any]:

@@ -344,9 +344,10 @@ class Node:
             try:
                 err = CODEC.decode(body, ErrorReply, format_of(str(reply.err.encoding), body))
             except PayloadError:
-                raise ServiceError("error", body.decode("utf-8", "replace")) from None
-            if err.code == "timeout" or (not err.code and "timeout" in err.message.lower()):
-                break
+                text = body.decode("utf-8", "replace")
+                if text.strip().lower() == "timeout":  # Zenoh's own: nobody answered in time
+                    break
+                raise ServiceError("error", text) from None
             raise ServiceError(err.code, err.message, err.field)
         raise TimeoutError(f"no reply from {key} within {timeout:g} s")
 
@@ -366,7 +367,7 @@ class Node:
             declared, self._declared = self._declared, []
         for d in reversed(declared):
             try:
-                if isinstance(d, Publisher):
+                if hasattr(d, "close"):
                     d.close()
                 else:
                     d.undeclare()
