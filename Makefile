@@ -1,0 +1,38 @@
+# The usual targets. `make install test` is what CI runs (through .ci/run).
+PY ?= .venv/bin/python
+VENV ?= .venv
+
+.PHONY: install test lint typecheck docs bench serve clean check
+
+$(VENV)/bin/python:
+	python3 -m venv $(VENV)
+
+install: $(VENV)/bin/python
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[test]"
+
+test:
+	$(PY) -m pytest -q
+
+lint:
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+typecheck:
+	$(PY) -m mypy
+
+check: lint typecheck test
+
+docs:
+	$(PY) -m schemas.docs > docs/interface.md
+	rm -rf docs/schema && $(PY) -m cli.main schema --all --out docs/schema
+
+bench:
+	$(PY) bench/codec.py
+	$(PY) bench/transport.py
+
+serve:
+	$(VENV)/bin/rgw serve
+
+clean:
+	rm -rf build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache
