@@ -407,13 +407,31 @@ def cmd_action(args: argparse.Namespace) -> int:
             return 1
         except (ValueError, KeyError) as e:
             raise SystemExit(f"rgw: {e}") from None
+        interrupted = threading.Event()
+        signal.signal(signal.SIGINT, lambda *_: interrupted.set())
         print(f"goal accepted: {goal.goal_id}", flush=True)
-        try:
-            res = goal.result()
-        except KeyboardInterrupt:
-            print("canceling...", file=sys.stderr)
-            goal.cancel()
-            res = goal.result(timeout=args.timeout)
+        # The result is awaited on a thread: a blocked Zenoh query would hold Ctrl-C back
+        # until the goal ends, and Ctrl-C must cancel it now.
+        box: dict[str, Any] = {}
+        done = threading.Event()
+
+        def wait_result() -> None:
+            try:
+                box["res"] = goal.result()
+            except Exception as e:
+                box["err"] = e
+            done.set()
+
+        threading.Thread(target=wait_result, daemon=True).start()
+        canceled = False
+        while not done.wait(0.05):
+            if interrupted.is_set() and not canceled:
+                print("canceling...", file=sys.stderr, flush=True)
+                goal.cancel(timeout=args.timeout)
+                canceled = True
+        if "err" in box:
+            raise box["err"]
+        res = box["res"]
         from schemas import STATUS_NAMES
 
         print(f"status: {STATUS_NAMES.get(res.status, res.status)}")

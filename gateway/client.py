@@ -49,6 +49,7 @@ from .transport import (
     PayloadError,
     ServiceError,
 )
+from .transport.codec import translate
 from .transport.keys import gateway_key
 
 __all__ = ["AsyncRobot", "GatewayNotFound", "Robot", "ServiceError", "connect", "connect_async"]
@@ -134,12 +135,13 @@ class Robot:
 
     @staticmethod
     def _as(type_: type[Any], msg: Any) -> Any:
+        """``msg`` as ``type_``, checked; a PayloadError (a ValueError) names the field."""
         if isinstance(msg, type_):
             return msg
         try:
             return msgspec.convert(msg, type_)
         except msgspec.ValidationError as e:
-            raise ValueError(str(e)) from e
+            raise translate(e, type_) from e
 
     def subscribe(
         self, name: str, callback: Callable[[Any], None] | None = None, keep: int = 100

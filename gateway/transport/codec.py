@@ -70,7 +70,7 @@ def _allowed(type_: object, path: str) -> tuple[object, ...]:
     return tuple(info.values) if isinstance(info, msgspec.inspect.LiteralType) else ()
 
 
-def _translate(err: msgspec.ValidationError, type_: object = None) -> PayloadError:
+def translate(err: msgspec.ValidationError, type_: object = None) -> PayloadError:
     cause = err.__cause__
     text = str(err)
     m = _PATH_RE.search(text)
@@ -132,7 +132,7 @@ class Codec:
         try:
             return cast(T, self.decoder(type_, fmt).decode(payload))
         except msgspec.ValidationError as e:
-            raise _translate(e, type_) from e
+            raise translate(e, type_) from e
         except msgspec.DecodeError as e:
             raise PayloadError("malformed", f"payload is not valid {fmt}: {e}") from e
 

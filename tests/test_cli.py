@@ -1,0 +1,183 @@
+"""``rgw`` as a user runs it, against a gateway."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from backends import NullBackend
+from gateway.server import Gateway
+from gateway.supervisor import Supervisor
+
+from .conftest import ROOT, free_port, locator
+
+COMMANDS = ["serve", "list", "info", "echo", "pub", "call", "action", "schema"]
+
+
+def rgw(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "cli.main", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_help_has_an_example(command: str) -> None:
+    out = rgw(command, "--help")
+    assert out.returncode == 0
+    assert "examples:\n  rgw " + command in out.stdout
+
+
+def test_list_table() -> None:
+    out = rgw("list").stdout
+    assert "/control/move_robot_sim" in out and "71 names" in out
+
+
+def test_info_call_and_errors(gateway: Gateway, port: int) -> None:
+    ep = ["--connect", locator(port)]
+    info = json.loads(rgw("info", *ep).stdout)
+    assert info["backend"] == "none" and len(info["endpoints"]) == 58
+    bad = rgw("call", "/mapping_node/set_map_name", '{"map_name": "no/slash"}', *ep)
+    assert bad.returncode != 0 and "map_name" in bad.stderr
+    err = rgw("call", "/map_manager/get_map_list", *ep)
+    assert err.returncode == 1
+    assert json.loads(err.stderr.strip().splitlines()[-1])["code"] == "unavailable"
+
+
+def test_action_prints_feedback_and_result(gateway: Gateway, port: int) -> None:
+    out = rgw(
+        "action",
+        "/supervisor/change_system_mode",
+        '{"target_mode": {"mode": 1}}',
+        "--connect",
+        locator(port),
+    )
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0].startswith("goal accepted: ")
+    assert any(line.startswith("feedback: ") and "starting localization" in line for line in lines)
+    assert "status: SUCCEEDED" in lines
+    assert '"success": true' in out.stdout
+    rej = rgw(
+        "action",
+        "/supervisor/change_system_mode",
+        '{"target_mode": {"mode": 7}}',
+        "--connect",
+        locator(port),
+    )
+    assert rej.returncode == 1 and "target_mode.mode: 7 is not one of" in rej.stderr
+
+
+def test_action_ctrl_c_cancels(tmp_path: Path) -> None:
+    port = free_port()
+    # Slow services (2 s a step), so the switch is surely still running at Ctrl-C.
+    gw = Gateway(NullBackend(), listen=[locator(port)], providers=[Supervisor(step_s=2.0)])
+    try:
+        _ctrl_c(port)
+    finally:
+        gw.close()
+
+
+def _ctrl_c(port: int) -> None:
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "cli.main",
+            "action",
+            "/supervisor/change_system_mode",
+            '{"target_mode": {"mode": 4}}',
+            "--connect",
+            locator(port),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    line = proc.stdout.readline()  # blocks until the goal is accepted
+    assert line.startswith("goal accepted")
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert "canceling" in err and "status: CANCELED" in out
+    assert proc.returncode == 1
+
+
+def test_pub_checks_and_echo(gateway: Gateway, port: int) -> None:
+    ep = ["--connect", locator(port)]
+    bad = rgw("pub", "/control/cmd_vel", '{"linear": {"x": 4}}', *ep)
+    assert bad.returncode != 0 and "linear.x" in bad.stderr
+    echo = subprocess.Popen(
+        [sys.executable, "-m", "cli.main", "echo", "_gateway/events", "--count", "1", *ep],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while echo.poll() is None and time.monotonic() < deadline:
+            # a valid command the null backend cannot serve: an event each time
+            rgw("pub", "/control/omni_chassis", '{"position": [0,0,0,0], "speed": [0,0,0,0]}', *ep)
+        out, _ = echo.communicate(timeout=10)
+    finally:
+        if echo.poll() is None:
+            echo.kill()
+            echo.wait()
+    ev = json.loads(out.split("---")[0])
+    assert ev["source"] == "/control/omni_chassis" and ev["code"] == "unavailable"
+
+
+def test_echo_hz(gateway: Gateway, port: int) -> None:
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "cli.main",
+            "echo",
+            "/supervisor/system_status",
+            "--hz",
+            "--connect",
+            locator(port),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    try:
+        deadline = time.monotonic() + 30
+        rate_line = ""
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if line.startswith("average rate"):
+                rate_line = line
+                break
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=10)
+    rate = float(rate_line.split(":")[1])
+    assert 0.5 < rate < 2.0  # the supervisor publishes at 1 Hz
+
+
+def test_schema() -> None:
+    out = json.loads(rgw("schema", "sensor_msgs/msg/JointState").stdout)
+    assert set(out["$defs"]["JointState"]["properties"]) == {
+        "header",
+        "name",
+        "position",
+        "velocity",
+        "effort",
+    }
+    assert rgw("schema", "nope/msg/Nothing").returncode != 0
