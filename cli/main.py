@@ -18,6 +18,7 @@ from typing import Any
 import msgspec
 
 from schemas import ACTIONS, BY_NAME, ENDPOINTS, MESSAGES, SERVICES, STRUCTS, Event, type_of
+from schemas.catalog import Profile
 
 EXAMPLES = {
     "serve": "rgw serve                       # the gateway on tcp/127.0.0.1:7447, no robot\n"
@@ -194,7 +195,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if args.backend not in BACKENDS:
         raise SystemExit(f"rgw: unknown backend {args.backend!r}; known: {', '.join(BACKENDS)}")
     backend = BACKENDS[args.backend]()
-    names = args.names or ("sim" if backend.clock == "sim" else "plain")
+    names: Profile = args.names or ("sim" if backend.clock == "sim" else "plain")
     listen = args.listen or ["tcp/127.0.0.1:7447"]
     gw = Gateway(
         backend,

@@ -306,7 +306,10 @@ class AsyncRobot:
                 queue.get_nowait()
             queue.put_nowait(msg)
 
-        sub = self.robot.subscribe(name, lambda m: loop.call_soon_threadsafe(put, m), keep=1)
+        def on(msg: Any) -> None:
+            loop.call_soon_threadsafe(put, msg)
+
+        sub = self.robot.subscribe(name, on, keep=1)
         try:
             while True:
                 yield await queue.get()

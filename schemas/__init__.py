@@ -5,18 +5,20 @@
 [0.0, 0.1, 0.2]
 """
 
-from ._base import (
-    ACTIONS,
-    MESSAGES,
-    SERVICES,
-    STRUCTS,
-    ActionType,
-    CommandError,
-    Lenient,
-    ServiceType,
-    Strict,
-)
-from .catalog import BY_NAME, ENDPOINTS, Endpoint, all_names, served
+from ._base import ACTIONS as ACTIONS
+from ._base import MESSAGES as MESSAGES
+from ._base import SERVICES as SERVICES
+from ._base import STRUCTS as STRUCTS
+from ._base import ActionType as ActionType
+from ._base import CommandError as CommandError
+from ._base import Lenient as Lenient
+from ._base import ServiceType as ServiceType
+from ._base import Strict as Strict
+from .catalog import BY_NAME as BY_NAME
+from .catalog import ENDPOINTS as ENDPOINTS
+from .catalog import Endpoint as Endpoint
+from .catalog import all_names as all_names
+from .catalog import served as served
 from .chassis import *
 from .geometry import *
 from .hands import *

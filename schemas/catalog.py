@@ -11,7 +11,7 @@ a service, ``act`` an action. ``twin`` is the simulation name (sections 1-3 only
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Final, Literal
+from typing import Any, Final, Literal
 
 import msgspec
 
@@ -43,7 +43,7 @@ class Endpoint(msgspec.Struct, frozen=True, kw_only=True):
 
 
 def _e(
-    name: str, kind: Kind, type: str, section: str, since: str, summary: str, **kw: object
+    name: str, kind: Kind, type: str, section: str, since: str, summary: str, **kw: Any
 ) -> Endpoint:
     qos = kw.pop("qos", {"sub": "command", "srv": "service", "act": "action"}.get(kind, "state"))
     return Endpoint(
@@ -55,7 +55,7 @@ def _e(
         summary=summary,
         qos=qos,
         **kw,
-    )  # type: ignore[arg-type]
+    )
 
 
 J, W, H, B, S, Y = (

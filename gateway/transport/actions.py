@@ -377,7 +377,7 @@ def _pub_qos() -> dict[str, Any]:
 def _result_with_message(result_type: type[msgspec.Struct], message: str) -> msgspec.Struct:
     fields = msgspec.structs.fields(result_type)
     if any(f.name == "message" for f in fields):
-        return result_type(message=message)  # type: ignore[call-arg]
+        return result_type(message=message)
     return result_type()
 
 

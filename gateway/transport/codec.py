@@ -59,7 +59,7 @@ def _join(path: str, name: str) -> str:
 
 def _allowed(type_: object, path: str) -> tuple[object, ...]:
     """The values a Literal field at ``path`` (``.a.b``) of ``type_`` allows, if any."""
-    info: Any = msgspec.inspect.type_info(type_)  # type: ignore[arg-type]
+    info: Any = msgspec.inspect.type_info(type_)
     for part in path.lstrip(".").split("."):
         if not isinstance(info, msgspec.inspect.StructType):
             return ()

@@ -61,7 +61,6 @@ QOS: Final[dict[str, dict[str, Any]]] = {
         reliability=zenoh.Reliability.BEST_EFFORT,
     ),
 }
-QUERY_QOS: Final = dict(priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
 
 
 class ServiceError(Exception):
@@ -170,7 +169,7 @@ class Node:
         type_: type[T],
         callback: Callable[[T], None],
         on_error: Callable[[str, PayloadError], None] | None = None,
-    ) -> zenoh.Subscriber:
+    ) -> zenoh.Subscriber[Any]:
         """Decode every sample on ``name`` as ``type_`` and hand it to ``callback``.
 
         A sample that does not decode (or breaks a command rule) goes to ``on_error``
@@ -234,7 +233,7 @@ class Node:
         handler: Callable[[Any], msgspec.Struct],
         *,
         key: str | None = None,
-    ) -> zenoh.Queryable:
+    ) -> zenoh.Queryable[Any]:
         """Serve ``name``: each valid request gets ``reply(handler(request))``; a request
         that does not decode gets ``reply_err({code, message, field})``; so does a handler
         that raises ``PayloadError`` or ``ServiceError``. Handlers run on a worker pool."""
@@ -244,7 +243,7 @@ class Node:
 
     def queryable(
         self, key: str, fn: Callable[[zenoh.Query, bytes, Format], None]
-    ) -> zenoh.Queryable:
+    ) -> zenoh.Queryable[Any]:
         """A queryable whose work runs on the worker pool with the decoded format."""
         default = self.output_format
 
@@ -334,15 +333,18 @@ class Node:
             encoding=encoding_of(fmt) if payload else None,
             timeout=timeout,
             target=zenoh.QueryTarget.BEST_MATCHING,
-            **QUERY_QOS,
+            priority=zenoh.Priority.INTERACTIVE_HIGH,
+            express=True,
         )
         for reply in replies:
             if reply.ok is not None:
                 body = _bytes(reply.ok.payload)
                 return CODEC.decode(body, response_type, format_of(str(reply.ok.encoding), body))
-            body = _bytes(reply.err.payload)
+            rerr = reply.err
+            assert rerr is not None  # a reply is ok or err
+            body = _bytes(rerr.payload)
             try:
-                err = CODEC.decode(body, ErrorReply, format_of(str(reply.err.encoding), body))
+                err = CODEC.decode(body, ErrorReply, format_of(str(rerr.encoding), body))
             except PayloadError:
                 text = body.decode("utf-8", "replace")
                 if text.strip().lower() == "timeout":  # Zenoh's own: nobody answered in time
