@@ -1,0 +1,51 @@
+"""The examples run as a user runs them, against a gateway in another process."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from .conftest import ROOT, GatewayProcess
+
+
+def run(script: str, *args: str) -> str:
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / script), *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_plain_zenoh(tmp_path: Path) -> None:
+    from .conftest import free_port
+
+    gp = GatewayProcess(free_port(), tmp_path, "--encoding", "json")
+    try:
+        gp.wait_ready()
+        out = run("plain_zenoh.py", gp.locator)
+    finally:
+        gp.stop()
+    assert "contract 1.0" in out
+    assert "set_map_name('../../etc') -> err" in out and "'field': 'map_name'" in out
+    assert "send_goal -> accepted=True" in out
+    assert "feedback 100.0 % in MAPPING" in out
+    assert "result: status 4" in out
+
+
+def test_supervisor(gateway_process: GatewayProcess) -> None:
+    out = run("supervisor.py", gateway_process.locator, "4")
+    assert "current mode: STANDBY" in out
+    assert "starting motion" in out and "result: switched to ACT" in out
+    assert out.strip().endswith("current mode: ACT")
+
+
+def test_asyncio_client(gateway_process: GatewayProcess) -> None:
+    out = run("asyncio_client.py", gateway_process.locator)
+    assert "get_map_list refused: [unavailable]" in out
+    assert "switch: switched to AUTONOMOUS" in out
+    assert "status: AUTONOMOUS" in out
