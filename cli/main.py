@@ -396,9 +396,20 @@ def cmd_action(args: argparse.Namespace) -> int:
 
     with _connect(args) as robot:
 
-        def feedback(fb: Any) -> None:
-            print("feedback: " + json.dumps(msgspec.to_builtins(fb)), flush=True)
+        out = threading.Lock()  # feedback comes on Zenoh's thread: keep lines whole
+        # Feedback may overtake the reply to send_goal: it waits until "accepted" is out.
+        held: list[str] | None = []
 
+        def feedback(fb: Any) -> None:
+            line = "feedback: " + json.dumps(msgspec.to_builtins(fb)) + "\n"
+            with out:
+                if held is not None:
+                    held.append(line)
+                else:
+                    sys.stdout.write(line)
+                    sys.stdout.flush()
+
+        interrupted = threading.Event()
         try:
             goal = robot.send_goal(
                 args.name, _load(args.goal), on_feedback=feedback, timeout=args.timeout
@@ -408,9 +419,11 @@ def cmd_action(args: argparse.Namespace) -> int:
             return 1
         except (ValueError, KeyError) as e:
             raise SystemExit(f"rgw: {e}") from None
-        interrupted = threading.Event()
         signal.signal(signal.SIGINT, lambda *_: interrupted.set())
-        print(f"goal accepted: {goal.goal_id}", flush=True)
+        with out:
+            sys.stdout.write(f"goal accepted: {goal.goal_id}\n" + "".join(held or []))
+            sys.stdout.flush()
+            held = None
         # The result is awaited on a thread: a blocked Zenoh query would hold Ctrl-C back
         # until the goal ends, and Ctrl-C must cancel it now.
         box: dict[str, Any] = {}
@@ -435,8 +448,9 @@ def cmd_action(args: argparse.Namespace) -> int:
         res = box["res"]
         from schemas import STATUS_NAMES
 
-        print(f"status: {STATUS_NAMES.get(res.status, res.status)}")
-        _print(res.result)
+        with out:
+            print(f"status: {STATUS_NAMES.get(res.status, res.status)}")
+            _print(res.result)
         return 0 if res.status == 4 else 1
 
 
