@@ -395,7 +395,6 @@ def cmd_action(args: argparse.Namespace) -> int:
     from gateway.transport import GoalRejected
 
     with _connect(args) as robot:
-
         out = threading.Lock()  # feedback comes on Zenoh's thread: keep lines whole
         # Feedback may overtake the reply to send_goal: it waits until "accepted" is out.
         held: list[str] | None = []

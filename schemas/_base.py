@@ -104,6 +104,38 @@ def check_enum(field: str, value: object, allowed: Sequence[object]) -> None:
         raise CommandError(field, f"{value!r} is not one of {options}", "bad_enum")
 
 
+def check_names(
+    field: str,
+    names: Sequence[str],
+    canonical: Callable[[str], str | None],
+    known: Sequence[str],
+    what: str,
+) -> list[str]:
+    """A non-empty list of distinct known names (as ``canonical`` spells them)."""
+    if not names:
+        raise CommandError(field, f"must list at least one {what}", "bad_length")
+    out: list[str] = []
+    for i, n in enumerate(names):
+        c = canonical(n)
+        if c is None:
+            raise CommandError(
+                f"{field}[{i}]",
+                f"unknown {what} {n!r}; {what}s are {', '.join(known)}",
+                "unknown_name",
+            )
+        if c in out:
+            raise CommandError(f"{field}[{i}]", f"{what} {c!r} is listed twice", "duplicate")
+        out.append(c)
+    return out
+
+
+def check_one_per_name(field: str, values: Sequence[float], names: Sequence[str]) -> None:
+    if len(values) != len(names):
+        raise CommandError(
+            field, f"needs one value per name ({len(names)}), got {len(values)}", "bad_length"
+        )
+
+
 def normalised(q: Sequence[float]) -> tuple[float, ...]:
     n = math.sqrt(sum(c * c for c in q))
     return tuple(c / n for c in q)

@@ -6,7 +6,16 @@ from typing import Final
 
 import msgspec
 
-from ._base import CommandError, Lenient, Strict, check_enum, check_range, message
+from ._base import (
+    CommandError,
+    Lenient,
+    Strict,
+    check_enum,
+    check_names,
+    check_one_per_name,
+    check_range,
+    message,
+)
 from .std import Header
 
 #: Canonical hand joint names, feedback order (ruling 2: spelled with a space).
@@ -50,27 +59,9 @@ class HandCommand(Strict):
     value: list[float] = msgspec.field(default_factory=list)
 
     def __post_init__(self) -> None:
-        if not self.name:
-            raise CommandError("name", "must list at least one hand joint", "bad_length")
-        seen: set[str] = set()
-        for i, n in enumerate(self.name):
-            c = canonical_hand_joint(n)
-            if c is None:
-                raise CommandError(
-                    f"name[{i}]",
-                    f"unknown hand joint {n!r}; joints are {', '.join(HAND_JOINTS)}",
-                    "unknown_name",
-                )
-            if c in seen:
-                raise CommandError(f"name[{i}]", f"hand joint {c!r} is listed twice", "duplicate")
-            seen.add(c)
+        check_names("name", self.name, canonical_hand_joint, HAND_JOINTS, "hand joint")
         check_enum("mode", self.mode, tuple(HAND_MODES))
-        if len(self.value) != len(self.name):
-            raise CommandError(
-                "value",
-                f"needs one value per name ({len(self.name)}), got {len(self.value)}",
-                "bad_length",
-            )
+        check_one_per_name("value", self.value, self.name)
         lo = 0.0 if self.mode == 0 else -100.0
         check_range("value", self.value, lo, 100.0, "%")
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._base import PI, CommandError, check_finite, struct
+from ._base import PI, CommandError, check_finite, check_names, check_one_per_name, struct
 from .sensors import JointState
 
 #: The 20 joints in feedback order, which is also the WholeBody order.
@@ -37,25 +37,10 @@ class JointPositionCommand(JointState):
     """
 
     def __post_init__(self) -> None:
-        if not self.name:
-            raise CommandError("name", "must list at least one joint", "bad_length")
-        seen: set[str] = set()
-        for i, n in enumerate(self.name):
-            if n not in JOINT_INDEX:
-                raise CommandError(
-                    f"name[{i}]",
-                    f"unknown joint {n!r}; joints are {', '.join(JOINT_NAMES)}",
-                    "unknown_name",
-                )
-            if n in seen:
-                raise CommandError(f"name[{i}]", f"joint {n!r} is listed twice", "duplicate")
-            seen.add(n)
-        if len(self.position) != len(self.name):
-            raise CommandError(
-                "position",
-                f"needs one value per name ({len(self.name)}), got {len(self.position)}",
-                "bad_length",
-            )
+        check_names(
+            "name", self.name, lambda n: n if n in JOINT_INDEX else None, JOINT_NAMES, "joint"
+        )
+        check_one_per_name("position", self.position, self.name)
         check_finite("position", self.position)
         for i, v in enumerate(self.position):
             if not POSITION_RANGE[0] <= v <= POSITION_RANGE[1]:
