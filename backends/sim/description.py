@@ -148,13 +148,14 @@ LINKS: Final[tuple[Link, ...]] = (
 )
 
 #: Where the robot starts and what the null-space posture term pulls towards: the torso
-#: upright, arms forward with elbows bent.
+#: upright, arms forward with elbows and wrists bent (J6 != 0 keeps J5 and J7 apart,
+#: away from the wrist singularity).
 HOME: Final[dict[str, float]] = {
     "ANKLE": 0.0, "KNEE": 0.0, "BUTTOCK": 0.0, "WAIST": 0.0, "NECK1": 0.0, "NECK2": 0.2,
     "LEFT_J1": -0.3, "LEFT_J2": 0.2, "LEFT_J3": 0.0, "LEFT_J4": -1.3, "LEFT_J5": 0.0,
-    "LEFT_J6": 0.0, "LEFT_J7": 0.0,
+    "LEFT_J6": -0.6, "LEFT_J7": 0.0,
     "RIGHT_J1": -0.3, "RIGHT_J2": -0.2, "RIGHT_J3": 0.0, "RIGHT_J4": -1.3, "RIGHT_J5": 0.0,
-    "RIGHT_J6": 0.0, "RIGHT_J7": 0.0,
+    "RIGHT_J6": -0.6, "RIGHT_J7": 0.0,
 }  # fmt: skip
 
 BY_JOINT: Final = {link.joint: link for link in LINKS}
