@@ -2,6 +2,13 @@
 
 from .base import Backend, GoalHandle, Hub, NullBackend, Provider, Unavailable
 
-BACKENDS = {"none": NullBackend}
+
+def _sim(**kw: object) -> Backend:
+    from .sim import SimBackend  # MuJoCo and Pinocchio load only when asked for
+
+    return SimBackend(**kw)  # type: ignore[arg-type]
+
+
+BACKENDS = {"none": NullBackend, "mujoco": _sim}
 
 __all__ = ["BACKENDS", "Backend", "GoalHandle", "Hub", "NullBackend", "Provider", "Unavailable"]

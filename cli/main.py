@@ -22,7 +22,9 @@ from schemas.catalog import Profile
 
 EXAMPLES = {
     "serve": "rgw serve                       # the gateway on tcp/127.0.0.1:7447, no robot\n"
-    "rgw serve --namespace r1 --names plain --listen tcp/127.0.0.1:7448",
+    "rgw serve --backend mujoco --namespace r1 --names plain --listen tcp/127.0.0.1:7448",
+    "sim": "rgw sim                         # the simulated robot on tcp/127.0.0.1:7447\n"
+    "rgw sim --speed 5 --names plain     # five times real time, the robot's own names",
     "list": "rgw list                        # every endpoint of the document, with twins\n"
     "rgw list --json | jq '.[] | select(.kind==\"srv\") | .name'",
     "info": "rgw info                        # what the gateway on 127.0.0.1:7447 serves",
@@ -81,47 +83,72 @@ def _parser() -> argparse.ArgumentParser:
         )
         c.add_argument("--zenoh-config", default=None, metavar="FILE")
 
-    s = cmd("serve", "run the gateway")
-    s.add_argument("--backend", default="none", help="what the gateway drives (default none)")
-    s.add_argument(
-        "--names",
-        choices=("sim", "plain"),
-        default=None,
-        help="serve the sim twins of sections 1-3 (sim) or the plain names "
-        "throughout (plain); default sim for a simulator, else plain",
+    def serve_opts(s: argparse.ArgumentParser) -> None:
+        s.add_argument(
+            "--names",
+            choices=("sim", "plain"),
+            default=None,
+            help="serve the sim twins of sections 1-3 (sim) or the plain names "
+            "throughout (plain); default sim for a simulator, else plain",
+        )
+        s.add_argument("--namespace", default="", help="prefix of every key, e.g. r1")
+        s.add_argument(
+            "--listen",
+            action="append",
+            default=None,
+            metavar="LOCATOR",
+            help="where to listen (default tcp/127.0.0.1:7447)",
+        )
+        s.add_argument(
+            "--connect",
+            action="append",
+            default=[],
+            metavar="LOCATOR",
+            help="a router or peer to connect to",
+        )
+        s.add_argument(
+            "--zenoh-config",
+            default=None,
+            metavar="FILE",
+            help="a Zenoh configuration file (access control, TLS, ...)",
+        )
+        s.add_argument(
+            "--encoding",
+            choices=("msgpack", "json"),
+            default="msgpack",
+            help="encoding of what the gateway publishes and replies by default",
+        )
+        s.add_argument(
+            "--state-dir",
+            default=None,
+            metavar="DIR",
+            help="where the gateway keeps its state (start-up mode)",
+        )
+
+    sv = cmd("serve", "run the gateway on a backend")
+    sv.add_argument(
+        "--backend", default="none", help="what the gateway drives: none (default) or mujoco"
     )
-    s.add_argument("--namespace", default="", help="prefix of every key, e.g. r1")
-    s.add_argument(
-        "--listen",
-        action="append",
-        default=None,
-        metavar="LOCATOR",
-        help="where to listen (default tcp/127.0.0.1:7447)",
+    serve_opts(sv)
+    sim = cmd("sim", "run the gateway on the embedded MuJoCo simulation")
+    serve_opts(sim)
+    sim.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="simulated seconds per wall second (default 1; 0: as fast as possible)",
     )
-    s.add_argument(
-        "--connect",
-        action="append",
-        default=[],
-        metavar="LOCATOR",
-        help="a router or peer to connect to",
+    sim.add_argument(
+        "--joint-rate",
+        type=float,
+        default=200.0,
+        help="Hz of /feedback/joint (default 200, up to 1000)",
     )
-    s.add_argument(
-        "--zenoh-config",
-        default=None,
-        metavar="FILE",
-        help="a Zenoh configuration file (access control, TLS, ...)",
-    )
-    s.add_argument(
-        "--encoding",
-        choices=("msgpack", "json"),
-        default="msgpack",
-        help="encoding of what the gateway publishes and replies by default",
-    )
-    s.add_argument(
-        "--state-dir",
-        default=None,
-        metavar="DIR",
-        help="where the gateway keeps its state (start-up mode)",
+    sim.add_argument(
+        "--state-rate",
+        type=float,
+        default=50.0,
+        help="Hz of /feedback/robot_server_state (default 50)",
     )
 
     ls = cmd("list", "list every endpoint of the interface (no gateway needed)")
@@ -192,9 +219,19 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from backends import BACKENDS
     from gateway.server import Gateway
 
-    if args.backend not in BACKENDS:
+    if args.command == "sim":
+        from backends.sim import SimBackend
+
+        try:
+            backend: Any = SimBackend(
+                speed=args.speed, joint_rate=args.joint_rate, state_rate=args.state_rate
+            )
+        except ValueError as e:
+            raise SystemExit(f"rgw sim: {e}") from None
+    elif args.backend not in BACKENDS:
         raise SystemExit(f"rgw: unknown backend {args.backend!r}; known: {', '.join(BACKENDS)}")
-    backend = BACKENDS[args.backend]()
+    else:
+        backend = BACKENDS[args.backend]()
     names: Profile = args.names or ("sim" if backend.clock == "sim" else "plain")
     listen = args.listen or ["tcp/127.0.0.1:7447"]
     gw = Gateway(
@@ -500,6 +537,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 COMMANDS = {
     "serve": cmd_serve,
+    "sim": cmd_serve,
     "list": cmd_list,
     "info": cmd_info,
     "echo": cmd_echo,

@@ -17,7 +17,7 @@ from gateway.supervisor import Supervisor
 
 from .conftest import ROOT, free_port, locator
 
-COMMANDS = ["serve", "list", "info", "echo", "pub", "call", "action", "schema"]
+COMMANDS = ["serve", "sim", "list", "info", "echo", "pub", "call", "action", "schema"]
 
 
 def rgw(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:

@@ -58,8 +58,10 @@ class Link:
             raise DescriptionError(f"{self.name}: principal inertias must be > 0")
         a, b, c = sorted(self.inertia)
         if a + b < c * (1 - 1e-9):
-            raise DescriptionError(f"{self.name}: inertia {self.inertia} breaks the triangle "
-                                   "inequality (I1 + I2 >= I3)")
+            raise DescriptionError(
+                f"{self.name}: inertia {self.inertia} breaks the triangle "
+                "inequality (I1 + I2 >= I3)"
+            )
         if not self.range[0] < self.range[1]:
             raise DescriptionError(f"{self.name}: range must be increasing, got {self.range}")
         if not (-math.pi <= self.range[0] and self.range[1] <= math.pi):
@@ -96,53 +98,210 @@ def _arm(side: str) -> list[Link]:
     s = 1.0 if side == "left" else -1.0
     p = "LEFT" if side == "left" else "RIGHT"
     return [
-        Link(f"{side}_shoulder_pitch", "chest", f"{p}_J1", Y, (0.0, s * SHOULDER_Y, SHOULDER_Z),
-             1.2, (0, 0, 0), (0.002, 0.002, 0.002), (-3.1, 3.1), 2.5, 80.0, armature=0.1,
-             geoms=(((0, -s * 0.03, 0), (0, s * 0.03, 0), 0.05),)),
-        Link(f"{side}_shoulder_roll", f"{side}_shoulder_pitch", f"{p}_J2", X, (0, s * 0.06, 0),
-             1.0, (0, 0, -0.03), (0.002, 0.002, 0.001),
-             (-0.3, 2.8) if side == "left" else (-2.8, 0.3), 2.5, 80.0, armature=0.1),
-        Link(f"{side}_upper_arm", f"{side}_shoulder_roll", f"{p}_J3", Z, (0, 0, -0.06),
-             2.0, (0, 0, -UPPER_ARM / 2 + 0.03), _rod(2.0, UPPER_ARM, 0.045), (-3.0, 3.0),
-             2.5, 60.0, armature=0.08,
-             geoms=(((0, 0, 0), (0, 0, -UPPER_ARM + 0.06), 0.045),)),
-        Link(f"{side}_forearm", f"{side}_upper_arm", f"{p}_J4", Y, (0, 0, -UPPER_ARM + 0.06),
-             1.3, (0, 0, -FOREARM / 2), _rod(1.3, FOREARM, 0.04), (-2.6, 0.1), 2.5, 60.0,
-             armature=0.08, geoms=(((0, 0, 0), (0, 0, -FOREARM + 0.04), 0.04),)),
-        Link(f"{side}_wrist_yaw", f"{side}_forearm", f"{p}_J5", Z, (0, 0, -FOREARM + 0.04),
-             0.6, (0, 0, -0.02), (0.0008, 0.0008, 0.0005), (-3.0, 3.0), 3.0, 20.0,
-             armature=0.03),
-        Link(f"{side}_wrist_pitch", f"{side}_wrist_yaw", f"{p}_J6", Y, (0, 0, -0.04),
-             0.5, (0, 0, -0.01), (0.0005, 0.0005, 0.0004), (-1.6, 1.6), 3.0, 20.0,
-             armature=0.03, geoms=(((0, -0.03, 0), (0, 0.03, 0), 0.035),)),
-        Link(f"{side}_flange", f"{side}_wrist_pitch", f"{p}_J7", Z, (0, 0, -0.02),
-             0.6, (0, 0, -0.04), (0.0008, 0.0008, 0.0006), (-3.0, 3.0), 3.0, 20.0,
-             armature=0.03, geoms=(((0, 0, 0), (0, 0, -FLANGE), 0.035),),
-             sites=((f"{side}_ft", (0, 0, -FLANGE)), (f"{side}_tcp", (0, 0, -FLANGE - 0.06)))),
+        Link(
+            f"{side}_shoulder_pitch",
+            "chest",
+            f"{p}_J1",
+            Y,
+            (0.0, s * SHOULDER_Y, SHOULDER_Z),
+            1.2,
+            (0, 0, 0),
+            (0.002, 0.002, 0.002),
+            (-3.1, 3.1),
+            2.5,
+            80.0,
+            armature=0.1,
+            geoms=(((0, -s * 0.03, 0), (0, s * 0.03, 0), 0.05),),
+        ),
+        Link(
+            f"{side}_shoulder_roll",
+            f"{side}_shoulder_pitch",
+            f"{p}_J2",
+            X,
+            (0, s * 0.06, 0),
+            1.0,
+            (0, 0, -0.03),
+            (0.002, 0.002, 0.001),
+            (-0.3, 2.8) if side == "left" else (-2.8, 0.3),
+            2.5,
+            80.0,
+            armature=0.1,
+        ),
+        Link(
+            f"{side}_upper_arm",
+            f"{side}_shoulder_roll",
+            f"{p}_J3",
+            Z,
+            (0, 0, -0.06),
+            2.0,
+            (0, 0, -UPPER_ARM / 2 + 0.03),
+            _rod(2.0, UPPER_ARM, 0.045),
+            (-3.0, 3.0),
+            2.5,
+            60.0,
+            armature=0.08,
+            geoms=(((0, 0, 0), (0, 0, -UPPER_ARM + 0.06), 0.045),),
+        ),
+        Link(
+            f"{side}_forearm",
+            f"{side}_upper_arm",
+            f"{p}_J4",
+            Y,
+            (0, 0, -UPPER_ARM + 0.06),
+            1.3,
+            (0, 0, -FOREARM / 2),
+            _rod(1.3, FOREARM, 0.04),
+            (-2.6, 0.1),
+            2.5,
+            60.0,
+            armature=0.08,
+            geoms=(((0, 0, 0), (0, 0, -FOREARM + 0.04), 0.04),),
+        ),
+        Link(
+            f"{side}_wrist_yaw",
+            f"{side}_forearm",
+            f"{p}_J5",
+            Z,
+            (0, 0, -FOREARM + 0.04),
+            0.6,
+            (0, 0, -0.02),
+            (0.0008, 0.0008, 0.0005),
+            (-3.0, 3.0),
+            3.0,
+            20.0,
+            armature=0.03,
+        ),
+        Link(
+            f"{side}_wrist_pitch",
+            f"{side}_wrist_yaw",
+            f"{p}_J6",
+            Y,
+            (0, 0, -0.04),
+            0.5,
+            (0, 0, -0.01),
+            (0.0005, 0.0005, 0.0004),
+            (-1.6, 1.6),
+            3.0,
+            20.0,
+            armature=0.03,
+            geoms=(((0, -0.03, 0), (0, 0.03, 0), 0.035),),
+        ),
+        Link(
+            f"{side}_flange",
+            f"{side}_wrist_pitch",
+            f"{p}_J7",
+            Z,
+            (0, 0, -0.02),
+            0.6,
+            (0, 0, -0.04),
+            (0.0008, 0.0008, 0.0006),
+            (-3.0, 3.0),
+            3.0,
+            20.0,
+            armature=0.03,
+            geoms=(((0, 0, 0), (0, 0, -FLANGE), 0.035),),
+            sites=((f"{side}_ft", (0, 0, -FLANGE)), (f"{side}_tcp", (0, 0, -FLANGE - 0.06))),
+        ),
     ]
 
 
 LINKS: Final[tuple[Link, ...]] = (
-    Link("shank", "base", "ANKLE", Y, (0, 0, BASE_HEIGHT), 6.0, (0, 0, SHANK / 2),
-         _rod(6.0, SHANK, 0.08), (-0.6, 0.6), 1.0, 100.0, armature=0.5, damping=2.0,
-         geoms=(((0, 0, 0), (0, 0, SHANK), 0.08),)),
-    Link("thigh", "shank", "KNEE", Y, (0, 0, SHANK), 6.0, (0, 0, THIGH / 2),
-         _rod(6.0, THIGH, 0.08), (-1.2, 1.2), 1.0, 100.0, armature=0.5, damping=2.0,
-         geoms=(((0, 0, 0), (0, 0, THIGH), 0.08),)),
-    Link("torso_link", "thigh", "BUTTOCK", Y, (0, 0, THIGH), 4.0, (0, 0, PELVIS / 2),
-         (0.04, 0.03, 0.04), (-1.0, 1.0), 1.0, 100.0, armature=0.5, damping=2.0,
-         geoms=(((0, -0.1, PELVIS / 2), (0, 0.1, PELVIS / 2), 0.07),),
-         sites=(("torso", (0, 0, PELVIS)),)),
-    Link("chest", "torso_link", "WAIST", Z, (0, 0, PELVIS), 10.0, (0, 0, CHEST / 2),
-         (0.25, 0.2, 0.1), (-2.5, 2.5), 1.5, 100.0, armature=0.3, damping=2.0,
-         geoms=(((0, -0.14, 0.1), (0, 0.14, 0.1), 0.1), ((0, -0.16, 0.3), (0, 0.16, 0.3), 0.1))),
-    Link("neck", "chest", "NECK1", Z, (0, 0, CHEST), 0.5, (0, 0, 0.02),
-         (0.0005, 0.0005, 0.0003), (-1.5, 1.5), 2.0, 10.0, armature=0.02,
-         geoms=(((0, 0, 0), (0, 0, 0.05), 0.03),)),
-    Link("head", "neck", "NECK2", Y, (0, 0, 0.05), 1.5, (0.02, 0, 0.06),
-         (0.006, 0.006, 0.005), (-0.7, 0.9), 2.0, 10.0, armature=0.02,
-         geoms=(((0, -0.05, 0.07), (0, 0.05, 0.07), 0.08),),
-         sites=(("left_eye", (0.09, 0.035, 0.08)), ("right_eye", (0.09, -0.035, 0.08)))),
+    Link(
+        "shank",
+        "base",
+        "ANKLE",
+        Y,
+        (0, 0, BASE_HEIGHT),
+        6.0,
+        (0, 0, SHANK / 2),
+        _rod(6.0, SHANK, 0.08),
+        (-0.6, 0.6),
+        1.0,
+        100.0,
+        armature=0.5,
+        damping=2.0,
+        geoms=(((0, 0, 0), (0, 0, SHANK), 0.08),),
+    ),
+    Link(
+        "thigh",
+        "shank",
+        "KNEE",
+        Y,
+        (0, 0, SHANK),
+        6.0,
+        (0, 0, THIGH / 2),
+        _rod(6.0, THIGH, 0.08),
+        (-1.2, 1.2),
+        1.0,
+        100.0,
+        armature=0.5,
+        damping=2.0,
+        geoms=(((0, 0, 0), (0, 0, THIGH), 0.08),),
+    ),
+    Link(
+        "torso_link",
+        "thigh",
+        "BUTTOCK",
+        Y,
+        (0, 0, THIGH),
+        4.0,
+        (0, 0, PELVIS / 2),
+        (0.04, 0.03, 0.04),
+        (-1.0, 1.0),
+        1.0,
+        100.0,
+        armature=0.5,
+        damping=2.0,
+        geoms=(((0, -0.1, PELVIS / 2), (0, 0.1, PELVIS / 2), 0.07),),
+        sites=(("torso", (0, 0, PELVIS)),),
+    ),
+    Link(
+        "chest",
+        "torso_link",
+        "WAIST",
+        Z,
+        (0, 0, PELVIS),
+        10.0,
+        (0, 0, CHEST / 2),
+        (0.25, 0.2, 0.1),
+        (-2.5, 2.5),
+        1.5,
+        100.0,
+        armature=0.3,
+        damping=2.0,
+        geoms=(((0, -0.14, 0.1), (0, 0.14, 0.1), 0.1), ((0, -0.16, 0.3), (0, 0.16, 0.3), 0.1)),
+    ),
+    Link(
+        "neck",
+        "chest",
+        "NECK1",
+        Z,
+        (0, 0, CHEST),
+        0.5,
+        (0, 0, 0.02),
+        (0.0005, 0.0005, 0.0003),
+        (-1.5, 1.5),
+        2.0,
+        10.0,
+        armature=0.02,
+        geoms=(((0, 0, 0), (0, 0, 0.05), 0.03),),
+    ),
+    Link(
+        "head",
+        "neck",
+        "NECK2",
+        Y,
+        (0, 0, 0.05),
+        1.5,
+        (0.02, 0, 0.06),
+        (0.006, 0.006, 0.005),
+        (-0.7, 0.9),
+        2.0,
+        10.0,
+        armature=0.02,
+        geoms=(((0, -0.05, 0.07), (0, 0.05, 0.07), 0.08),),
+        sites=(("left_eye", (0.09, 0.035, 0.08)), ("right_eye", (0.09, -0.035, 0.08))),
+    ),
     *_arm("left"),
     *_arm("right"),
 )
@@ -169,15 +328,18 @@ def _v(t: tuple[float, ...]) -> str:
 
 def _body_xml(link: Link, children: dict[str, list[Link]], indent: int) -> list[str]:
     pad = "  " * indent
-    out = [f'{pad}<body name="{link.name}" pos="{_v(link.pos)}">',
-           f'{pad}  <joint name="{link.joint}" type="hinge" axis="{_v(link.axis)}" '
-           f'range="{link.range[0]:.6g} {link.range[1]:.6g}" armature="{link.armature:g}" '
-           f'damping="{link.damping:g}" actuatorfrcrange="{-link.effort:g} {link.effort:g}"/>',
-           f'{pad}  <inertial pos="{_v(link.com)}" mass="{link.mass:g}" '
-           f'diaginertia="{_v(link.inertia)}"/>']
+    out = [
+        f'{pad}<body name="{link.name}" pos="{_v(link.pos)}">',
+        f'{pad}  <joint name="{link.joint}" type="hinge" axis="{_v(link.axis)}" '
+        f'range="{link.range[0]:.6g} {link.range[1]:.6g}" armature="{link.armature:g}" '
+        f'damping="{link.damping:g}" actuatorfrcrange="{-link.effort:g} {link.effort:g}"/>',
+        f'{pad}  <inertial pos="{_v(link.com)}" mass="{link.mass:g}" '
+        f'diaginertia="{_v(link.inertia)}"/>',
+    ]
     for a, b, r in link.geoms:
-        out.append(f'{pad}  <geom class="robot" type="capsule" fromto="{_v(a)} {_v(b)}" '
-                   f'size="{r:g}"/>')
+        out.append(
+            f'{pad}  <geom class="robot" type="capsule" fromto="{_v(a)} {_v(b)}" size="{r:g}"/>'
+        )
     for name, p in link.sites:
         out.append(f'{pad}  <site name="{name}" pos="{_v(p)}" size="0.01"/>')
     for child in children.get(link.name, []):
@@ -192,10 +354,12 @@ def robot_xml(indent: int = 2) -> list[str]:
     for link in LINKS:
         children.setdefault(link.parent, []).append(link)
     pad = "  " * indent
-    out = [f'{pad}<body name="base" pos="0 0 0">',
-           f'{pad}  <inertial pos="0 0 0.2" mass="40" diaginertia="1.5 1.8 2.2"/>',
-           f'{pad}  <geom class="robot" type="box" pos="0 0 0.2" size="0.3 0.25 0.15"/>',
-           f'{pad}  <site name="base_footprint" pos="0 0 0" size="0.01"/>']
+    out = [
+        f'{pad}<body name="base" pos="0 0 0">',
+        f'{pad}  <inertial pos="0 0 0.2" mass="40" diaginertia="1.5 1.8 2.2"/>',
+        f'{pad}  <geom class="robot" type="box" pos="0 0 0.2" size="0.3 0.25 0.15"/>',
+        f'{pad}  <site name="base_footprint" pos="0 0 0" size="0.01"/>',
+    ]
     for child in children["base"]:
         out += _body_xml(child, children, indent + 1)
     out.append(f"{pad}</body>")
@@ -206,11 +370,16 @@ def mjcf(world: str = "", timestep: float = 0.001) -> str:
     """The MJCF of the robot (fixed base) in ``world`` (extra worldbody XML)."""
     if not 1e-4 <= timestep <= 0.01:
         raise DescriptionError(f"timestep must be in [1e-4, 1e-2] s, got {timestep}")
-    motors = "\n".join(f'    <motor name="{n}" joint="{n}" ctrlrange="{-BY_JOINT[n].effort:g} '
-                       f'{BY_JOINT[n].effort:g}"/>' for n in JOINT_NAMES)
-    sensors = "\n".join(f'    <force name="{s}_force" site="{s}_ft"/>\n'
-                        f'    <torque name="{s}_torque" site="{s}_ft"/>'
-                        for s in ("left", "right"))
+    motors = "\n".join(
+        f'    <motor name="{n}" joint="{n}" ctrlrange="{-BY_JOINT[n].effort:g} '
+        f'{BY_JOINT[n].effort:g}"/>'
+        for n in JOINT_NAMES
+    )
+    sensors = "\n".join(
+        f'    <force name="{s}_force" site="{s}_ft"/>\n'
+        f'    <torque name="{s}_torque" site="{s}_ft"/>'
+        for s in ("left", "right")
+    )
     body = "\n".join(robot_xml())
     return f"""<mujoco model="robot-gateway humanoid">
   <compiler angle="radian" autolimits="true"/>

@@ -16,6 +16,7 @@ clamped to the joint limits. The torso pose is the planar pose [x, z, ry] of
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import tempfile
@@ -57,8 +58,7 @@ def se3_to_pose(T: pin.SE3) -> list[float]:
     if q.w < 0:  # one sign, so feedback does not flip
         q = pin.Quaternion(-q.w, -q.x, -q.y, -q.z)
     t = T.translation
-    return [float(t[0]), float(t[1]), float(t[2]), float(q.w), float(q.x), float(q.y),
-            float(q.z)]
+    return [float(t[0]), float(t[1]), float(t[2]), float(q.w), float(q.x), float(q.y), float(q.z)]
 
 
 def pose_error(T: pin.SE3, target: pin.SE3) -> np.ndarray:
@@ -100,7 +100,8 @@ class Kinematics:
         for s in ARMS:
             ft = self.model.frames[self._ft[s]]
             self._tool[s] = self.model.addFrame(
-                pin.Frame(f"{s}_tool", ft.parentJoint, ft.placement, pin.FrameType.OP_FRAME))
+                pin.Frame(f"{s}_tool", ft.parentJoint, ft.placement, pin.FrameType.OP_FRAME)
+            )
         self.data = self.model.createData()
         self._torso = self.model.getFrameId("torso")
         self._tcp = {s: pin.SE3.Identity() for s in ARMS}
@@ -110,6 +111,12 @@ class Kinematics:
         self._l1 = float(self.model.jointPlacements[2].translation[2])
         self._l2 = float(self.model.jointPlacements[3].translation[2])
         self._l3 = float(self.model.frames[self._torso].placement.translation[2])
+
+    def clone(self) -> Kinematics:
+        """The same model (and tool frames) with data of its own, for another thread."""
+        other = copy.copy(self)
+        other.data = self.model.createData()
+        return other
 
     # --- tool frames ---------------------------------------------------------------
 
@@ -149,8 +156,9 @@ class Kinematics:
 
     def jacobian(self, q: np.ndarray, side: str) -> np.ndarray:
         """6x20 Jacobian of the tool frame, base-aligned (linear, then angular)."""
-        return pin.computeFrameJacobian(self.model, self.data, q, self._tool[side],
-                                        pin.LOCAL_WORLD_ALIGNED)
+        return pin.computeFrameJacobian(
+            self.model, self.data, q, self._tool[side], pin.LOCAL_WORLD_ALIGNED
+        )
 
     # --- dynamics --------------------------------------------------------------------
 
@@ -172,8 +180,15 @@ class Kinematics:
 
     # --- inverse ---------------------------------------------------------------------
 
-    def ik_step(self, q: np.ndarray, side: str, target: pin.SE3, damping: float = 1e-2,
-                posture: float = 0.05, max_step: float = 0.2) -> float:
+    def ik_step(
+        self,
+        q: np.ndarray,
+        side: str,
+        target: pin.SE3,
+        damping: float = 1e-2,
+        posture: float = 0.05,
+        max_step: float = 0.2,
+    ) -> float:
         """One damped least-squares step of the arm ``side`` towards ``target``, in place
         on ``q`` (joint limits kept, each joint moving at most ``max_step`` rad); returns
         the position error before the step (m)."""
@@ -192,8 +207,9 @@ class Kinematics:
         q[idx] = np.clip(q[idx] + dq, self.lower[idx], self.upper[idx])
         return float(np.linalg.norm(e[:3]))
 
-    def ik(self, q0: np.ndarray, side: str, target: pin.SE3, iters: int = 200,
-           tol: float = 1e-6) -> IKResult:
+    def ik(
+        self, q0: np.ndarray, side: str, target: pin.SE3, iters: int = 200, tol: float = 1e-6
+    ) -> IKResult:
         """Solve the arm ``side`` for the tool pose ``target``, from ``q0``."""
         q = q0.copy()
         for _ in range(iters):
@@ -206,8 +222,9 @@ class Kinematics:
         e = pose_error(self.tool_se3(side), target)
         J = self.jacobian(q, side)[:, ARM_IDX[side]]
         sv = np.linalg.svd(J, compute_uv=False)
-        return IKResult(q, float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:])),
-                        float(sv[-1]))
+        return IKResult(
+            q, float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:])), float(sv[-1])
+        )
 
     def torso_ik(self, x: float, z: float, ry: float, q_near: np.ndarray) -> np.ndarray | None:
         """Joint angles (ANKLE, KNEE, BUTTOCK) for torso pose [x, z, ry], the solution

@@ -1,0 +1,236 @@
+"""The MuJoCo backend: the simulated robot, the controller core and its 1 kHz loop.
+
+The loop runs on its own thread in simulated time: read the joints, run one controller
+cycle, write the torques, step the physics; it publishes the joint feedback (default
+200 Hz), the server state (default 50 Hz) and the clock (100 Hz) in simulated time, and
+paces itself to ``speed`` times real time (``speed=0``: as fast as it can).
+
+>>> with Gateway(SimBackend(speed=1.0)) as gw:     # doctest: +SKIP
+...     gw.wait()
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from typing import Any, Literal
+
+import msgspec
+import numpy as np
+
+from backends.base import Backend, GoalHandle, Hub
+from gateway.control.controller import Controller, State
+from gateway.control.kinematics import Kinematics
+from gateway.control.limits import Limits
+from schemas import (
+    JOINT_NAMES,
+    Header,
+    JointState,
+    MoveRobot_Feedback,
+    MoveRobot_Result,
+    RobotServerState,
+    SetProperty_Response,
+    Time,
+)
+
+from .description import BY_JOINT, HOME, mjcf
+from .robot import MujocoRobot
+
+log = logging.getLogger("robot_gateway.sim")
+
+JOINT_FB = "/feedback/joint"
+STATE_FB = "/feedback/robot_server_state"
+PROVIDES = frozenset(
+    {
+        JOINT_FB,
+        STATE_FB,
+        "/control/joint_position",
+        "/control/set_property",
+        "/control/move_robot",
+        "/control/streaming_command",
+    }
+)
+
+
+def limits_from_description() -> Limits:
+    links = [BY_JOINT[n] for n in JOINT_NAMES]
+    vel = np.array([lk.velocity for lk in links])
+    return Limits(
+        lower=np.array([lk.range[0] for lk in links]),
+        upper=np.array([lk.range[1] for lk in links]),
+        velocity=vel,
+        acceleration=vel * 3.0,
+        jerk=vel * 30.0,
+        effort=np.array([lk.effort for lk in links]),
+    )
+
+
+class SimBackend(Backend):
+    """The gateway's default backend: a MuJoCo simulation of the robot."""
+
+    name = "mujoco"
+    clock: Literal["sim", "wall"] = "sim"
+    provides = PROVIDES
+
+    def __init__(
+        self,
+        speed: float = 1.0,
+        joint_rate: float = 200.0,
+        state_rate: float = 50.0,
+        stream_watchdog: float = 0.2,
+        timestep: float = 0.001,
+    ) -> None:
+        if speed < 0:
+            raise ValueError(f"speed must be >= 0 (0: as fast as possible), got {speed}")
+        for what, rate in (("joint_rate", joint_rate), ("state_rate", state_rate)):
+            if not 1.0 <= rate <= 1.0 / timestep:
+                raise ValueError(f"{what} must be in [1, {1 / timestep:g}] Hz, got {rate}")
+        self.speed = speed
+        xml = mjcf(timestep=timestep)
+        home = np.array([HOME[n] for n in JOINT_NAMES])
+        self.robot = MujocoRobot(xml, HOME)
+        self.kin = Kinematics(xml, home)
+        self.controller = Controller(
+            self.kin,
+            limits_from_description(),
+            self.robot.friction,
+            self.robot.dt,
+            home,
+            stream_watchdog,
+        )
+        self._joint_every = max(1, round(1.0 / (joint_rate * self.robot.dt)))
+        self._state_every = max(1, round(1.0 / (state_rate * self.robot.dt)))
+        self._clock_every = max(1, round(0.01 / self.robot.dt))
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._cycle = 0
+        self.cycle_times: list[float] | None = None  # set to [] to record loop costs
+        self.state = State()
+        self._state_lock = threading.Lock()
+        self._hooks: list[Any] = []  # called each cycle in the loop (tests, viewer)
+
+    # --- clock and life -----------------------------------------------------------------
+
+    def now(self) -> Time:
+        return Time.from_seconds(self.robot.time)
+
+    def start(self, hub: Hub) -> None:
+        super().start(hub)
+        self._thread = threading.Thread(target=self._loop, name="control-1kHz", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+
+    def on_cycle(self, fn: Any) -> None:
+        """Run ``fn(robot)`` in the loop before each step (to push the robot, say)."""
+        self._hooks.append(fn)
+
+    def _loop(self) -> None:
+        robot, ctl = self.robot, self.controller
+        wall0 = time.perf_counter()
+        sim0 = robot.time
+        try:
+            while not self._stop.is_set():
+                c0 = time.perf_counter()
+                t, q, qd, wrench = robot.read()
+                tau, enabled = ctl.update(t, q, qd)
+                robot.write(tau, enabled)
+                for fn in self._hooks:
+                    fn(robot)
+                robot.step()
+                self._cycle += 1
+                k = self._cycle
+                if k % self._joint_every == 0:
+                    self._publish_joints(t, q, qd, robot.applied)
+                if k % self._state_every == 0:
+                    self._publish_state(ctl.take_snapshot(t, q, qd, wrench))
+                if k % self._clock_every == 0:
+                    self.hub.publish_clock(Time.from_seconds(t))  # type: ignore[attr-defined]
+                if self.cycle_times is not None:
+                    self.cycle_times.append(time.perf_counter() - c0)
+                if self.speed > 0 and k % 5 == 0:
+                    ahead = (robot.time - sim0) / self.speed - (time.perf_counter() - wall0)
+                    if ahead > 0.001:
+                        time.sleep(ahead)
+                    elif ahead < -0.5:  # fell behind (a pause): do not race to catch up
+                        wall0 = time.perf_counter() - (robot.time - sim0) / self.speed
+        except Exception:
+            log.exception("the control loop stopped")
+            raise
+
+    def _publish_joints(self, t: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> None:
+        self.hub.publish(
+            JOINT_FB,
+            JointState(
+                header=Header(stamp=Time.from_seconds(t)),
+                name=list(JOINT_NAMES),
+                position=q.tolist(),
+                velocity=qd.tolist(),
+                effort=tau.tolist(),
+            ),
+        )
+
+    def _publish_state(self, s: State) -> None:
+        with self._state_lock:
+            self.state = s
+        self.hub.publish(
+            STATE_FB,
+            RobotServerState(
+                timestamp=round(s.time * 1e9),
+                status=s.status,
+                run_mode=s.run_mode,
+                latest_queued_id=s.latest_queued_id,
+                latest_finished_id=s.latest_finished_id,
+                latest_errordrop_id=s.latest_errordrop_id,
+                motor_status=s.motor_status,
+                motor_temperature=s.temperature.tolist(),
+                motor_error_code=s.error_code,
+                joint_position=s.q.tolist(),
+                joint_velocity=s.qd.tolist(),
+                joint_torque=s.tau.tolist(),
+                force_sensor=s.wrench.tolist(),
+                ee_pose=s.ee_pose,
+                torso_pose_X_Z_RY=s.torso_pose,
+            ),
+        )
+
+    # --- the endpoints ------------------------------------------------------------------
+
+    def on_command(self, name: str, msg: Any) -> None:
+        if name == "/control/joint_position":
+            self.controller.command_joints(msg.name, msg.position)
+        elif name == "/control/streaming_command":
+            self.controller.stream_frame(msg.request_id, msg.position, msg.streaming_finished)
+        else:
+            super().on_command(name, msg)
+
+    def call(self, name: str, request: Any) -> msgspec.Struct:
+        if name == "/control/set_property":
+            rid, ok, message = self.controller.set_property(request.property_type, request.parsed())
+            return SetProperty_Response(request_id=rid, success=ok, message=message)
+        return super().call(name, request)
+
+    def execute(self, name: str, goal: GoalHandle) -> msgspec.Struct | None:
+        if name != "/control/move_robot":
+            return super().execute(name, goal)
+        ctl = self.controller
+        m = ctl.submit(goal.goal)
+        canceled = False
+        while not m.done.wait(0.05):
+            if goal.cancel_requested and not canceled:
+                ctl.cancel(m)
+                canceled = True
+            goal.publish_feedback(
+                MoveRobot_Feedback(request_id=m.request_id, progress=m.progress, state=m.state)
+            )
+        result = MoveRobot_Result(success=m.success, request_id=m.request_id, message=m.message)
+        goal.publish_feedback(
+            MoveRobot_Feedback(request_id=m.request_id, progress=m.progress, state=m.state)
+        )
+        if canceled or (goal.cancel_requested and not m.success):
+            return goal.canceled(result)
+        return result

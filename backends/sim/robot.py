@@ -1,0 +1,97 @@
+"""The simulated robot behind the narrow hardware interface: read, write, step.
+
+A hardware backend implements the same three calls on the real robot's bus: ``read``
+the joint state and wrist wrenches, ``write`` joint torques (or disable the motors, when
+the brakes hold the joints), ``step`` one control period.
+
+>>> robot = MujocoRobot(mjcf(), HOME)        # doctest: +SKIP
+>>> t, q, qd, wrench = robot.read()
+>>> robot.write(tau, enabled=True); robot.step()
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from schemas import JOINT_NAMES
+
+BRAKE_STIFFNESS = 3000.0  # Nm/rad: engaged brakes hold the joints where they stopped
+BRAKE_DAMPING = 60.0  # Nm s/rad
+
+
+class MujocoRobot:
+    def __init__(self, xml: str, home: dict[str, float]) -> None:
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+        self.dt = float(self.model.opt.timestep)
+        self.qadr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in JOINT_NAMES])
+        self.dadr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in JOINT_NAMES])
+        self.act = np.array([self.model.actuator(n).id for n in JOINT_NAMES])
+        self.data.qpos[self.qadr] = [home[n] for n in JOINT_NAMES]
+        mujoco.mj_forward(self.model, self.data)
+        self.friction = self.model.dof_damping[self.dadr].copy()
+        sensors = ["left_force", "left_torque", "right_force", "right_torque"]
+        self._sens = np.concatenate(
+            [
+                np.arange(self.model.sensor(s).adr[0], self.model.sensor(s).adr[0] + 3)
+                for s in sensors
+            ]
+        )
+        self._q = np.zeros(len(JOINT_NAMES))
+        self._qd = np.zeros(len(JOINT_NAMES))
+        self._wrench = np.zeros(12)
+        self._brake_q: np.ndarray | None = None
+        self.applied = np.zeros(len(JOINT_NAMES))
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def read(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """Sim time (s), joint positions (rad), velocities (rad/s), wrist wrenches (left
+        force, torque, right force, torque; N, Nm, in the sensor frames)."""
+        d = self.data
+        self._q[:] = d.qpos[self.qadr]
+        self._qd[:] = d.qvel[self.dadr]
+        self._wrench[:] = d.sensordata[self._sens]
+        return float(d.time), self._q, self._qd, self._wrench
+
+    def write(self, tau: np.ndarray, enabled: bool) -> None:
+        """Joint torques (Nm) for the next step; disabled motors leave it to the brakes."""
+        if enabled:
+            self._brake_q = None
+            self.applied[:] = tau
+            self.data.ctrl[self.act] = tau
+            self.data.qfrc_applied[self.dadr] = 0.0
+        else:
+            if self._brake_q is None:
+                self._brake_q = self.data.qpos[self.qadr].copy()
+            self.applied[:] = 0.0
+            self.data.ctrl[self.act] = 0.0
+            self.data.qfrc_applied[self.dadr] = (
+                BRAKE_STIFFNESS * (self._brake_q - self.data.qpos[self.qadr])
+                - BRAKE_DAMPING * self.data.qvel[self.dadr]
+            )
+
+    def step(self) -> None:
+        mujoco.mj_step(self.model, self.data)
+
+    # --- for tests and the viewer: the world acting on the robot ----------------------
+
+    def push(
+        self,
+        body: str,
+        force: tuple[float, float, float],
+        torque: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> None:
+        """Apply an external force (N, world frame, at the body's centre of mass)."""
+        b = self.model.body(body).id
+        self.data.xfrc_applied[b, :3] = force
+        self.data.xfrc_applied[b, 3:] = torque
+
+    def release(self) -> None:
+        self.data.xfrc_applied[:] = 0.0
+
+    def site_pos(self, name: str) -> np.ndarray:
+        return self.data.site_xpos[self.model.site(name).id].copy()
