@@ -153,6 +153,16 @@ class Robot:
         s.sub = self.node.subscribe(served, message_type(e), s._on)
         return s
 
+    def next(
+        self, name: str, timeout: float = 5.0, where: Callable[[Any], bool] | None = None
+    ) -> Any:
+        """The next message on a topic (that satisfies ``where``): subscribe, wait, leave."""
+        s = self.subscribe(name, keep=10)
+        try:
+            return s.wait(timeout, where)
+        finally:
+            s.close()
+
     def events(self, callback: Callable[[Event], None] | None = None) -> Subscription:
         """Records of ``_gateway/events``: why a topic command was refused."""
         s = Subscription(callback)

@@ -56,12 +56,13 @@ PROVIDES = frozenset(
 def limits_from_description() -> Limits:
     links = [BY_JOINT[n] for n in JOINT_NAMES]
     vel = np.array([lk.velocity for lk in links])
+    acc = np.array([lk.acceleration or 3.0 * lk.velocity for lk in links])
     return Limits(
         lower=np.array([lk.range[0] for lk in links]),
         upper=np.array([lk.range[1] for lk in links]),
         velocity=vel,
-        acceleration=vel * 3.0,
-        jerk=vel * 30.0,
+        acceleration=acc,
+        jerk=acc * 10.0,
         effort=np.array([lk.effort for lk in links]),
     )
 
@@ -109,6 +110,8 @@ class SimBackend(Backend):
         self.state = State()
         self._state_lock = threading.Lock()
         self._hooks: list[Any] = []  # called each cycle in the loop (tests, viewer)
+        self._tickets: dict[int, tuple[Any, Any]] = {}
+        self._tickets_lock = threading.Lock()
 
     # --- clock and life -----------------------------------------------------------------
 
@@ -214,11 +217,18 @@ class SimBackend(Backend):
             return SetProperty_Response(request_id=rid, success=ok, message=message)
         return super().call(name, request)
 
+    def accept(self, name: str, goal: Any) -> None:
+        if name == "/control/move_robot":  # take the goal's place in line now
+            with self._tickets_lock:
+                self._tickets[id(goal)] = (goal, self.controller.reserve(goal.type != "StopMove"))
+
     def execute(self, name: str, goal: GoalHandle) -> msgspec.Struct | None:
         if name != "/control/move_robot":
             return super().execute(name, goal)
         ctl = self.controller
-        m = ctl.submit(goal.goal)
+        with self._tickets_lock:
+            _, ticket = self._tickets.pop(id(goal.goal), (None, None))
+        m = ctl.submit(goal.goal, ticket)
         canceled = False
         while not m.done.wait(0.05):
             if goal.cancel_requested and not canceled:

@@ -31,7 +31,8 @@ class Link:
 
     ``pos`` is the joint origin in the parent body's frame (m); ``axis`` the joint axis;
     ``com`` (m) and ``inertia`` (principal moments, kg m^2) are in the body frame;
-    ``range`` (rad), ``velocity`` (rad/s), ``effort`` (Nm) are the joint's limits;
+    ``range`` (rad), ``velocity`` (rad/s), ``acceleration`` (rad/s^2), ``effort`` (Nm)
+    are the joint's limits;
     ``geoms`` are capsules ``(from xyz, to xyz, radius)`` for looks and contact.
     """
 
@@ -48,6 +49,7 @@ class Link:
     effort: float
     armature: float = 0.02
     damping: float = 0.5
+    acceleration: float = 0.0  # rad/s^2; 0: three times the velocity limit
     geoms: tuple[tuple[tuple[float, float, float], tuple[float, float, float], float], ...] = ()
     sites: tuple[tuple[str, tuple[float, float, float]], ...] = field(default_factory=tuple)
 
@@ -216,10 +218,11 @@ LINKS: Final[tuple[Link, ...]] = (
         (0, 0, SHANK / 2),
         _rod(6.0, SHANK, 0.08),
         (-0.6, 0.6),
-        1.0,
+        0.8,
         100.0,
         armature=0.5,
         damping=2.0,
+        acceleration=1.0,
         geoms=(((0, 0, 0), (0, 0, SHANK), 0.08),),
     ),
     Link(
@@ -232,10 +235,11 @@ LINKS: Final[tuple[Link, ...]] = (
         (0, 0, THIGH / 2),
         _rod(6.0, THIGH, 0.08),
         (-1.2, 1.2),
-        1.0,
+        0.8,
         100.0,
         armature=0.5,
         damping=2.0,
+        acceleration=1.0,
         geoms=(((0, 0, 0), (0, 0, THIGH), 0.08),),
     ),
     Link(
@@ -248,10 +252,11 @@ LINKS: Final[tuple[Link, ...]] = (
         (0, 0, PELVIS / 2),
         (0.04, 0.03, 0.04),
         (-1.0, 1.0),
-        1.0,
+        0.8,
         100.0,
         armature=0.5,
         damping=2.0,
+        acceleration=1.5,
         geoms=(((0, -0.1, PELVIS / 2), (0, 0.1, PELVIS / 2), 0.07),),
         sites=(("torso", (0, 0, PELVIS)),),
     ),
@@ -269,6 +274,7 @@ LINKS: Final[tuple[Link, ...]] = (
         100.0,
         armature=0.3,
         damping=2.0,
+        acceleration=2.0,
         geoms=(((0, -0.14, 0.1), (0, 0.14, 0.1), 0.1), ((0, -0.16, 0.3), (0, 0.16, 0.3), 0.1)),
     ),
     Link(

@@ -16,8 +16,8 @@ import numpy as np
 
 from schemas import JOINT_NAMES
 
-BRAKE_STIFFNESS = 3000.0  # Nm/rad: engaged brakes hold the joints where they stopped
-BRAKE_DAMPING = 60.0  # Nm s/rad
+BRAKE_OMEGA = 100.0  # rad/s: engaged brakes hold the joints where they stopped
+BRAKE_DAMPING = 2000.0  # Nm s/rad
 
 
 class MujocoRobot:
@@ -42,6 +42,7 @@ class MujocoRobot:
         self._qd = np.zeros(len(JOINT_NAMES))
         self._wrench = np.zeros(12)
         self._brake_q: np.ndarray | None = None
+        self._brake_k = np.zeros(len(JOINT_NAMES))
         self.applied = np.zeros(len(JOINT_NAMES))
 
     @property
@@ -58,21 +59,29 @@ class MujocoRobot:
         return float(d.time), self._q, self._qd, self._wrench
 
     def write(self, tau: np.ndarray, enabled: bool) -> None:
-        """Joint torques (Nm) for the next step; disabled motors leave it to the brakes."""
+        """Joint torques (Nm) for the next step; disabled motors leave it to the brakes.
+
+        A brake is a stiff spring to where the joint stopped, K = (100 rad/s)^2 M_jj,
+        and a heavy viscous drag that MuJoCo integrates implicitly (so it is stable
+        on the lightest joint)."""
+        m, d = self.model, self.data
         if enabled:
-            self._brake_q = None
+            if self._brake_q is not None:
+                self._brake_q = None
+                m.dof_damping[self.dadr] = self.friction
+                d.qfrc_applied[self.dadr] = 0.0
             self.applied[:] = tau
-            self.data.ctrl[self.act] = tau
-            self.data.qfrc_applied[self.dadr] = 0.0
-        else:
-            if self._brake_q is None:
-                self._brake_q = self.data.qpos[self.qadr].copy()
-            self.applied[:] = 0.0
-            self.data.ctrl[self.act] = 0.0
-            self.data.qfrc_applied[self.dadr] = (
-                BRAKE_STIFFNESS * (self._brake_q - self.data.qpos[self.qadr])
-                - BRAKE_DAMPING * self.data.qvel[self.dadr]
-            )
+            d.ctrl[self.act] = tau
+            return
+        if self._brake_q is None:
+            self._brake_q = d.qpos[self.qadr].copy()
+            full = np.zeros((m.nv, m.nv))
+            mujoco.mj_fullM(m, d, full)
+            self._brake_k = BRAKE_OMEGA**2 * np.diag(full)[self.dadr]
+            m.dof_damping[self.dadr] = BRAKE_DAMPING
+        self.applied[:] = 0.0
+        d.ctrl[self.act] = 0.0
+        d.qfrc_applied[self.dadr] = self._brake_k * (self._brake_q - d.qpos[self.qadr])
 
     def step(self) -> None:
         mujoco.mj_step(self.model, self.data)

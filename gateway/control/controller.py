@@ -58,7 +58,16 @@ VELOCITY_RAD_S: Final = 1.0  # velocity error that is a fault (code 10)
 INIT_S: Final = 0.05  # motors reach OP this long after start
 DEFAULT_STIFFNESS: Final = np.array([150, 150, 100, 100, 30, 30, 30] * 2, float)
 DEFAULT_DAMPING: Final = np.array([10, 10, 8, 8, 2, 2, 2] * 2, float)
-DRAG_DAMPING: Final = 0.8  # Nm s/rad
+DRAG_DAMPING: Final = 2.0  # Nm s/rad
+
+
+@dataclass(frozen=True)
+class Ticket:
+    """A goal's place in line: its request id, its planning turn, the stop epoch."""
+
+    request_id: int
+    seq: int
+    epoch: int
 
 
 @dataclass
@@ -127,6 +136,7 @@ class Controller:
         self._inbox: deque[Any] = deque()
         self._kp, self._kd = 2500.0, 100.0  # computed torque: omega_n = 50 rad/s, zeta = 1
         self._tau = np.zeros(N)
+        self._acc = np.zeros(N)
         self._enabled = True
         self._cart_ref: dict[str, Any] = {}
         # online tracker for joint_position, streams, holding and stopping
@@ -135,6 +145,10 @@ class Controller:
         self._out = OutputParameter(N)
         self._tracking = False
         self._stopper: Motion | None = None
+        self._seq_next = self._seq_done = 0
+        self._epoch = 0
+        self._epoch_reason = ""
+        self._plan_turn = threading.Condition()
         self._tls = threading.local()
         self._q = q0.copy()
         self._reset_tracker(stop=False)
@@ -277,26 +291,60 @@ class Controller:
                     )
             self._inbox.append(("frame", s, x, finished))
 
-    def submit(self, goal: Any) -> Motion:
+    def reserve(self, motion: bool = True) -> Ticket:
+        """Take the next request id when a goal is accepted: motions are queued in this
+        order, and a StopMove (or a fault) drops every motion reserved before it, even
+        one still being planned."""
+        with self.lock:
+            seq = self._seq_next if motion else -1
+            if motion:
+                self._seq_next += 1
+            return Ticket(next(self.ids), seq, self._epoch)
+
+    def _drop_reserved(self, why: str) -> None:
+        with self.lock:
+            self._epoch += 1
+            self._epoch_reason = why
+
+    def submit(self, goal: Any, ticket: Ticket | None = None) -> Motion:
         """A MoveRobot goal: returns its motion (queued), or one already finished when it
         was refused (then nothing moves). StopMove acts at once."""
-        rid = self.next_id()
         t, g = goal.type, goal.motion_group
         if t == "StopMove":
+            rid = ticket.request_id if ticket is not None else self.reserve(False).request_id
             m = Motion(rid, g)
             m.kind = "StopMove"
+            self._drop_reserved("dropped by StopMove")
             with self.lock:
                 self.latest_queued = rid
             self._inbox.append(("stop", m))
             return m
+        if ticket is None or ticket.seq < 0:
+            ticket = self.reserve()
+        with self._plan_turn:  # plan and queue in the order the goals were accepted
+            self._plan_turn.wait_for(lambda: self._seq_done == ticket.seq)
         try:
-            self._check_ready(t)
-        except CommandError as e:
-            m = Motion(rid, g)
-            m.finish(False, str(e))
+            return self._plan_and_queue(goal, ticket)
+        finally:
+            with self._plan_turn:
+                self._seq_done += 1
+                self._plan_turn.notify_all()
+
+    def _plan_and_queue(self, goal: Any, ticket: Ticket) -> Motion:
+        rid, t, g = ticket.request_id, goal.type, goal.motion_group
+
+        def refuse(m: Motion, why: str) -> Motion:
+            m.finish(False, why)
             with self.lock:
                 self.latest_errordrop = rid
             return m
+
+        if ticket.epoch != self._epoch:
+            return refuse(Motion(rid, g), self._epoch_reason)
+        try:
+            self._check_ready(t)
+        except CommandError as e:
+            return refuse(Motion(rid, g), str(e))
         motion: Motion
         if t == "MoveJoint":
             motion = JointMove(rid, g, goal.target)
@@ -316,11 +364,12 @@ class Controller:
         try:
             motion.plan(start, self.limits, self._planning_kin())
         except MotionError as e:
-            motion.finish(False, str(e))
-            with self.lock:
-                self.latest_errordrop = rid
-            return motion
+            return refuse(motion, str(e))
         with self.lock:
+            if ticket.epoch != self._epoch:  # a stop or a fault came while we planned
+                motion.finish(False, self._epoch_reason)
+                self.latest_errordrop = rid
+                return motion
             self.queue.append(motion)
             self.latest_queued = rid
             # a new motion ends an open stream (ruling 7)
@@ -469,6 +518,7 @@ class Controller:
         if mode == self.mode:
             return
         if mode in ("drag", "sleep"):
+            self._drop_reserved(f"dropped: switching to {mode}")
             self._stop_all(None, f"dropped: switching to {mode}")
         self.mode = mode
         # whatever the mode, the reference restarts from where the robot is
@@ -514,6 +564,7 @@ class Controller:
             self._stopper = stop
 
     def _fault(self, why: str, joint: int, code: int) -> None:
+        self._drop_reserved(f"dropped: fault: {why}")
         self.status = "Error"
         self.error = why
         self.error_code = [0] * N
@@ -609,7 +660,13 @@ class Controller:
         tau = self._tau
         e = ref.q - q
         ed = ref.qd - qd
-        tau[:] = M @ (ref.qdd + self._kp * e + self._kd * ed) + h
+        acc = self._acc
+        np.add(ref.qdd, self._kp * e + self._kd * ed, out=acc)
+        if self.mode != "position":
+            # compliant arms are not servoed: their position error must not reach the
+            # torso and neck through the coupling terms of M
+            acc[ARM_JOINTS] = 0.0
+        tau[:] = M @ acc + h
         if self.mode == "joint_impedance":
             a = ARM_JOINTS
             tau[a] = self.stiffness * e[a] - self.damping * qd[a] + g[a]

@@ -197,12 +197,12 @@ class Kinematics:
         e = pose_error(self.tool_se3(side), target)
         J = self.jacobian(q, side)[:, idx]
         JJt = J @ J.T
-        JJt[np.diag_indices(6)] += damping * damping
-        sol = np.linalg.solve(JJt, np.column_stack((e, J)))
-        dq = J.T @ sol[:, 0]
+        dq = J.T @ np.linalg.solve(JJt + damping * damping * np.eye(6), e)
         if posture:
+            # project the posture term with the (nearly) exact pseudo-inverse: a damped
+            # projector would leak it into the task and leave a steady pose error
             z = posture * (self.home[idx] - q[idx])
-            dq += z - J.T @ (sol[:, 1:] @ z)
+            dq += z - J.T @ np.linalg.solve(JJt + 1e-8 * np.eye(6), J @ z)
         np.clip(dq, -max_step, max_step, out=dq)
         q[idx] = np.clip(q[idx] + dq, self.lower[idx], self.upper[idx])
         return float(np.linalg.norm(e[:3]))

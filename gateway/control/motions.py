@@ -96,6 +96,19 @@ def _check_limits(q: np.ndarray, idx: np.ndarray, lim: Limits, what: str) -> Non
             )
 
 
+def check_holdable(q: np.ndarray, lim: Limits, kin: Kinematics, what: str) -> None:
+    """The motors must hold the robot still at ``q`` within 90 % of their torque limits
+    (so a fault can still be stopped): g(q) is the torque standing still takes."""
+    g = kin.gravity(q)
+    over = np.abs(g) - 0.9 * lim.effort
+    j = int(np.argmax(over))
+    if over[j] > 0:
+        raise MotionError(
+            f"{what}: holding it takes {abs(g[j]):.0f} Nm on {JOINT_NAMES[j]}, "
+            f"more than 90 % of its {lim.effort[j]:.0f} Nm limit"
+        )
+
+
 def _offline(
     n: int,
     q0: np.ndarray,
@@ -134,6 +147,7 @@ class JointMove(Motion):
         q1 = q0.copy()
         q1[self.idx] = self.target
         _check_limits(q1, self.idx, lim, "target")
+        check_holdable(q1, lim, kin, "target")
         self.start_q, self.final_q = q0.copy(), q1
 
     def start(self, t: float, ref: Reference, lim: Limits, kin: Kinematics) -> None:
@@ -255,6 +269,7 @@ class LineMove(_PathMotion):
                 q = res.q
             out[k] = q
         self.samples = out
+        check_holdable(q, lim, kin, "target")
         self.start_q, self.final_q = q0.copy(), q.copy()
         length = max(
             float(np.linalg.norm(self.targets[s].translation - self.starts[s].translation))
@@ -307,6 +322,8 @@ class TorsoLine(_PathMotion):
                 raise MotionError("target: the torso would flip along the line")
             out[k, TORSO_IDX] = near = sol
         self.samples = out
+        for k in range(0, n + 1, 4):
+            check_holdable(out[k], lim, kin, f"target (at {100 * k / n:.0f} % of the line)")
         self.start_q, self.final_q = q0.copy(), out[-1].copy()
         d = self.target - self.start_pose
         self._time_law(lim, float(np.hypot(d[0], d[1])), abs(float(d[2])), self.speed_ratio)
