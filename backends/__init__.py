@@ -1,5 +1,7 @@
 """What the gateway drives: the narrow :class:`Backend` interface and its implementations."""
 
+from collections.abc import Callable
+
 from .base import Backend, GoalHandle, Hub, NullBackend, Provider, Unavailable
 
 
@@ -9,6 +11,6 @@ def _sim(**kw: object) -> Backend:
     return SimBackend(**kw)  # type: ignore[arg-type]
 
 
-BACKENDS = {"none": NullBackend, "mujoco": _sim}
+BACKENDS: dict[str, Callable[[], Backend]] = {"none": NullBackend, "mujoco": _sim}
 
 __all__ = ["BACKENDS", "Backend", "GoalHandle", "Hub", "NullBackend", "Provider", "Unavailable"]

@@ -399,7 +399,7 @@ def test_bad_commands_change_nothing(bot: tuple[SimBackend, Robot]) -> None:
 
 
 def test_tcp_moves_the_tool_frame(bot: tuple[SimBackend, Robot]) -> None:
-    backend, robot = bot
+    _, robot = bot
     st = robot.subscribe("/feedback/robot_server_state")
     before = st.wait(timeout=5).ee_pose[:3]
     assert prop(robot, "TcpPrimary", "0, 0, -0.1, 1, 0, 0, 0").success

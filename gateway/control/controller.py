@@ -457,15 +457,17 @@ class Controller:
 
     def _process_inbox(self, t: float) -> None:
         while self._inbox:
-            item = self._inbox.popleft()
+            item: Any = self._inbox.popleft()
             kind = item[0]
             if kind == "joints":
                 _, idx, target = item
                 if self.active is None and self.status != "Error" and self.mode != "sleep":
                     self._track_to(idx, target)
             elif kind == "frame":
-                _, s, data, finished = item
-                if s is not self.active or s.closed:
+                # item: ("frame", stream, targets or None, finished)
+                s = self.active
+                data, finished = item[2], item[3]
+                if not isinstance(s, Stream) or s is not item[1] or s.closed:
                     continue
                 s.last_frame = t
                 s.frames += 1
@@ -481,16 +483,15 @@ class Controller:
                 if finished:
                     self._close_stream(s, "streaming_finished")
             elif kind == "close_stream":
-                _, s, why = item
-                if s is self.active and not s.closed:
-                    self._close_stream(s, why)
+                s = self.active
+                if isinstance(s, Stream) and s is item[1] and not s.closed:
+                    self._close_stream(s, item[2])
             elif kind == "stop":
                 self._stop_all(item[1], "dropped by StopMove")
             elif kind == "cancel":
-                m = item[1]
-                if m is self.active:
+                if self.active is not None and item[1] is self.active:
+                    self.latest_errordrop = self.active.request_id
                     self._stop_active("canceled")
-                    self.latest_errordrop = m.request_id
             elif kind == "limits":
                 self._set_limits()
             elif kind == "tcp":
@@ -658,10 +659,9 @@ class Controller:
         h = kin.nle(q, qd)
         g = kin.gravity(q)
         tau = self._tau
-        e = ref.q - q
-        ed = ref.qd - qd
+        err = ref.q - q
         acc = self._acc
-        np.add(ref.qdd, self._kp * e + self._kd * ed, out=acc)
+        np.add(ref.qdd, self._kp * err + self._kd * (ref.qd - qd), out=acc)
         if self.mode != "position":
             # compliant arms are not servoed: their position error must not reach the
             # torso and neck through the coupling terms of M
@@ -669,7 +669,7 @@ class Controller:
         tau[:] = M @ acc + h
         if self.mode == "joint_impedance":
             a = ARM_JOINTS
-            tau[a] = self.stiffness * e[a] - self.damping * qd[a] + g[a]
+            tau[a] = self.stiffness * err[a] - self.damping * qd[a] + g[a]
         elif self.mode == "drag":
             a = ARM_JOINTS
             tau[a] = g[a] - DRAG_DAMPING * qd[a]
