@@ -59,6 +59,8 @@ def main() -> None:
             if msg["goal_id"] == goal_id:
                 fb = msg["feedback"]
                 print(f"feedback {fb['progress']:5.1f} % {fb['status']}")
+                if fb["progress"] >= 100.0:
+                    done.set()
 
         sub = session.declare_subscriber(f"{action}/_action/feedback", on_feedback)
         goal = {"target_mode": {"mode": 3, "mode_name": "MAPPING"}, "startup": False}
@@ -69,8 +71,9 @@ def main() -> None:
         kind, reply = query(
             session, f"{action}/_action/get_result", {"goal_id": goal_id}, timeout=60
         )
+        # feedback and result travel apart: the last feedback may come just after
+        done.wait(5.0)
         print(f"result: status {reply['status']}, {reply['result']}")
-        done.set()
         sub.undeclare()
 
 

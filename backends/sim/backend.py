@@ -11,6 +11,7 @@ paces itself to ``speed`` times real time (``speed=0``: as fast as it can).
 
 from __future__ import annotations
 
+import gc
 import logging
 import threading
 import time
@@ -62,7 +63,7 @@ def limits_from_description() -> Limits:
         upper=np.array([lk.range[1] for lk in links]),
         velocity=vel,
         acceleration=acc,
-        jerk=acc * 10.0,
+        jerk=acc * 50.0,
         effort=np.array([lk.effort for lk in links]),
     )
 
@@ -120,6 +121,9 @@ class SimBackend(Backend):
 
     def start(self, hub: Hub) -> None:
         super().start(hub)
+        # What exists now lives as long as the gateway: keep it out of the cyclic
+        # collector, whose full passes over a large heap would stall the 1 kHz loop.
+        gc.freeze()
         self._thread = threading.Thread(target=self._loop, name="control-1kHz", daemon=True)
         self._thread.start()
 

@@ -30,7 +30,14 @@ from dataclasses import dataclass, field
 from typing import Any, Final
 
 import numpy as np
-from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
+from ruckig import (
+    ControlInterface,
+    InputParameter,
+    OutputParameter,
+    Result,
+    Ruckig,
+    Synchronization,
+)
 
 from schemas import JOINT_INDEX, JOINT_NAMES, CommandError
 
@@ -142,6 +149,9 @@ class Controller:
         # online tracker for joint_position, streams, holding and stopping
         self._otg = Ruckig(N, dt)
         self._inp = InputParameter(N)
+        # each joint tracks its own target as fast as it can: synchronising them would
+        # slow every joint of a stream to the pace of the one with the most to do
+        self._inp.synchronization = Synchronization.No
         self._out = OutputParameter(N)
         self._tracking = False
         self._stopper: Motion | None = None
@@ -183,16 +193,44 @@ class Controller:
         self._set_limits()
         self._tracking = stop or bool(np.any(np.abs(self.ref.qd) > 1e-9))
 
-    def _track_to(self, idx: np.ndarray, target: np.ndarray) -> None:
+    def _track_to(
+        self, idx: np.ndarray, target: np.ndarray, velocity: np.ndarray | None = None
+    ) -> None:
+        """Track ``target`` for the joints ``idx``, arriving with ``velocity`` (a stream's
+        own pace, so the tracker follows it without stopping at every frame)."""
         inp = self._inp
         if inp.control_interface != ControlInterface.Position:
             inp.control_interface = ControlInterface.Position
             inp.target_position = self.ref.q.tolist()
+            inp.target_velocity = [0.0] * N
         tp = list(inp.target_position)
+        tv = list(inp.target_velocity)
+        vmax = self.limits.velocity
         for k, j in enumerate(idx):
             tp[j] = float(target[k])
+            v = 0.0 if velocity is None else float(velocity[k])
+            tv[j] = max(-0.8 * vmax[j], min(0.8 * vmax[j], v))
         inp.target_position = tp
+        inp.target_velocity = tv
         self._tracking = True
+
+    def _stream_target(self, s: Stream, t: float, target: np.ndarray, finished: bool) -> None:
+        """A new frame. The tracker aims where the stream will be at its next frame,
+        moving at the stream's velocity (both estimated from the frames and a running
+        mean of their spacing), so the reference moves with the stream instead of
+        stopping at every frame; the last frame is a target at rest."""
+        vel = None
+        if s.prev_target is not None and not finished:
+            gap = t - s.prev_t  # frames arrive with jitter: pace them by a mean spacing
+            if gap > 1e-6:
+                s.period = gap if s.period <= 0 else 0.9 * s.period + 0.1 * min(gap, 3 * s.period)
+            if s.period > 0:
+                vel = (target - s.prev_target) / s.period
+        s.prev_target, s.prev_t = target.copy(), t
+        if vel is None:
+            self._track_to(s.idx, target)
+        else:
+            self._track_to(s.idx, target + vel * s.period, vel)
 
     def _check_ready(self, what: str) -> None:
         if self.status == "Error":
@@ -473,13 +511,14 @@ class Controller:
                 s.frames += 1
                 if data is not None:
                     if s.ee:
-                        q = self.ref.q.copy()
+                        q = (self.ref.q if s.prev_q is None else s.prev_q).copy()
                         for side, T in data.items():
                             for _ in range(5):
                                 self.kin.ik_step(q, side, T)
-                        self._track_to(s.idx, q[s.idx])
+                        s.prev_q = q
+                        self._stream_target(s, t, q[s.idx], finished)
                     else:
-                        self._track_to(s.idx, data)
+                        self._stream_target(s, t, data, finished)
                 if finished:
                     self._close_stream(s, "streaming_finished")
             elif kind == "close_stream":
@@ -533,6 +572,8 @@ class Controller:
     def _close_stream(self, s: Stream, why: str) -> None:
         s.closed = why
         s.state = "closed"
+        if s.prev_target is not None:  # come to rest at the last frame
+            self._track_to(s.idx, s.prev_target)
         with self.lock:
             self.latest_finished = s.request_id
             self.active = None
@@ -647,6 +688,9 @@ class Controller:
                     if self._inp.control_interface == ControlInterface.Velocity:
                         self._reset_tracker(stop=False)
                         self._stopped()
+                    elif any(self._inp.target_velocity):
+                        # reached a moving target and no newer frame: stop there
+                        self._track_to(np.arange(N), np.asarray(self._inp.target_position))
                     else:
                         self._tracking = False
             else:

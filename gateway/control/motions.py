@@ -352,6 +352,10 @@ class Stream(Motion):
         self.last_frame = 0.0
         self.frames = 0
         self.closed = ""  # why the stream ended
+        self.prev_target: np.ndarray | None = None  # the last frame's joint target
+        self.prev_t = 0.0
+        self.period = 0.0  # running mean of the frame spacing, s
+        self.prev_q: np.ndarray | None = None  # the last EE frame's IK solution
 
     def expected_length(self) -> int:
         if self.ee:
