@@ -30,9 +30,10 @@ docs:
 bench:
 	$(PY) bench/codec.py
 	$(PY) bench/transport.py
+	$(PY) bench/control.py
 
 serve:
-	$(VENV)/bin/rgw serve
+	$(VENV)/bin/rgw sim
 
 clean:
 	rm -rf build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache

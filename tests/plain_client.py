@@ -79,7 +79,8 @@ with zenoh.open(conf()) as s:
     # the last feedback and the result travel apart: give the feedback a moment
     t = time.monotonic()
     while time.monotonic() - t < 5 and not any(
-            f["goal_id"] == gid and f["feedback"]["progress"] == 100.0 for f in feedback):
+        f["goal_id"] == gid and f["feedback"]["progress"] == 100.0 for f in feedback
+    ):
         time.sleep(0.01)
     mine = [f for f in feedback if f["goal_id"] == gid]
     out(

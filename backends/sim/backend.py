@@ -131,6 +131,7 @@ class SimBackend(Backend):
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5)
+        gc.unfreeze()  # and let what we leave behind be collected again
 
     def on_cycle(self, fn: Any) -> None:
         """Run ``fn(robot)`` in the loop before each step (to push the robot, say)."""
@@ -159,9 +160,9 @@ class SimBackend(Backend):
                     self.hub.publish_clock(Time.from_seconds(t))  # type: ignore[attr-defined]
                 if self.cycle_times is not None:
                     self.cycle_times.append(time.perf_counter() - c0)
-                if self.speed > 0 and k % 5 == 0:
+                if self.speed > 0:  # every cycle: a command waits for at most one
                     ahead = (robot.time - sim0) / self.speed - (time.perf_counter() - wall0)
-                    if ahead > 0.001:
+                    if ahead > 0.0002:
                         time.sleep(ahead)
                     elif ahead < -0.5:  # fell behind (a pause): do not race to catch up
                         wall0 = time.perf_counter() - (robot.time - sim0) / self.speed

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import itertools
 import threading
+import time
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Final
@@ -159,6 +160,9 @@ class Controller:
         self._epoch = 0
         self._epoch_reason = ""
         self._plan_turn = threading.Condition()
+        #: When a list: the wall time (perf_counter) at which each stream frame reached
+        #: the loop, the cycle whose torques first use it (for bench/control.py).
+        self.frame_applied: list[float] | None = None
         self._tls = threading.local()
         self._q = q0.copy()
         self._reset_tracker(stop=False)
@@ -509,6 +513,8 @@ class Controller:
                     continue
                 s.last_frame = t
                 s.frames += 1
+                if self.frame_applied is not None:  # a benchmark's probe
+                    self.frame_applied.append(time.perf_counter())
                 if data is not None:
                     if s.ee:
                         q = (self.ref.q if s.prev_q is None else s.prev_q).copy()

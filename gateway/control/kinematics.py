@@ -29,12 +29,15 @@ import pinocchio as pin
 from schemas import JOINT_NAMES, MOTION_GROUPS
 
 ARMS: Final = ("left", "right")
+_EYE6: Final = np.eye(6)
 ARM_GROUP: Final = {"left": "Primary", "right": "Secondary"}
 ARM_IDX: Final = {
     side: np.array([JOINT_NAMES.index(n) for n in MOTION_GROUPS[group]])
     for side, group in ARM_GROUP.items()
 }
 TORSO_IDX: Final = np.array([0, 1, 2])
+#: The arms' joints are contiguous: slices index them without copies.
+ARM_SLICE: Final = {side: slice(int(idx[0]), int(idx[-1]) + 1) for side, idx in ARM_IDX.items()}
 
 
 class KinematicsError(ValueError):
@@ -103,6 +106,8 @@ class Kinematics:
                 pin.Frame(f"{s}_tool", ft.parentJoint, ft.placement, pin.FrameType.OP_FRAME)
             )
         self.data = self.model.createData()
+        self._lower_tri = np.tril_indices(self.model.nv, -1)
+        self.last_rot_error = 0.0  # rotation error before the last IK step (rad)
         self._torso = self.model.getFrameId("torso")
         self._tcp = {s: pin.SE3.Identity() for s in ARMS}
         # the planar torso chain, for the closed-form solution
@@ -166,8 +171,10 @@ class Kinematics:
         return pin.computeGeneralizedGravity(self.model, self.data, q)
 
     def mass(self, q: np.ndarray) -> np.ndarray:
+        """The joint-space inertia matrix (symmetric; Pinocchio fills the upper half)."""
         M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        M[self._lower_tri] = M.T[self._lower_tri]
+        return M
 
     def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Coriolis, centrifugal and gravity torques."""
@@ -185,27 +192,56 @@ class Kinematics:
         q: np.ndarray,
         side: str,
         target: pin.SE3,
-        damping: float = 1e-2,
+        damping: float = 2e-3,
         posture: float = 0.05,
         max_step: float = 0.2,
     ) -> float:
         """One damped least-squares step of the arm ``side`` towards ``target``, in place
         on ``q`` (joint limits kept, each joint moving at most ``max_step`` rad); returns
         the position error before the step (m)."""
-        idx = ARM_IDX[side]
-        self.forward(q)
-        e = pose_error(self.tool_se3(side), target)
-        J = self.jacobian(q, side)[:, idx]
-        JJt = J @ J.T
-        dq = J.T @ np.linalg.solve(JJt + damping * damping * np.eye(6), e)
-        if posture:
-            # project the posture term with the (nearly) exact pseudo-inverse: a damped
-            # projector would leak it into the task and leave a steady pose error
-            z = posture * (self.home[idx] - q[idx])
-            dq += z - J.T @ np.linalg.solve(JJt + 1e-8 * np.eye(6), J @ z)
-        np.clip(dq, -max_step, max_step, out=dq)
-        q[idx] = np.clip(q[idx] + dq, self.lower[idx], self.upper[idx])
-        return float(np.linalg.norm(e[:3]))
+        return self.ik_steps(q, {side: target}, damping, posture, max_step)
+
+    def ik_steps(
+        self,
+        q: np.ndarray,
+        targets: dict[str, pin.SE3],
+        damping: float = 2e-3,
+        posture: float = 0.05,
+        max_step: float = 0.2,
+    ) -> float:
+        """:meth:`ik_step` for one or both arms from one kinematics pass (the arms share
+        no joint); returns the largest position error before the step (m)."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        worst = 0.0
+        for side, target in targets.items():
+            sl = ARM_SLICE[side]
+            fid = self._tool[side]
+            e = pose_error(data.oMf[fid], target)
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:, sl]
+            z = posture * (self.home[sl] - q[sl])
+            # one solve for the task and the posture's projection; with a small damping
+            # the projector hardly leaks the posture into the task (a large one would
+            # leave a steady pose error)
+            rhs = np.empty((6, 2))
+            rhs[:, 0] = e
+            rhs[:, 1] = J @ z
+            sol = np.linalg.solve(J @ J.T + damping * damping * _EYE6, rhs)
+            dq = J.T @ (sol[:, 0] - sol[:, 1]) + z
+            np.minimum(dq, max_step, out=dq)
+            np.maximum(dq, -max_step, out=dq)
+            qa = q[sl]
+            qa += dq
+            np.minimum(qa, self.upper[sl], out=qa)
+            np.maximum(qa, self.lower[sl], out=qa)
+            n = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+            worst = max(worst, n)
+            self.last_rot_error = max(
+                self.last_rot_error if len(targets) > 1 else 0.0,
+                math.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5]),
+            )
+        return worst
 
     def ik(
         self, q0: np.ndarray, side: str, target: pin.SE3, iters: int = 200, tol: float = 1e-6
@@ -213,10 +249,9 @@ class Kinematics:
         """Solve the arm ``side`` for the tool pose ``target``, from ``q0``."""
         q = q0.copy()
         for _ in range(iters):
-            self.ik_step(q, side, target)
-            self.forward(q)
-            e = pose_error(self.tool_se3(side), target)
-            if np.linalg.norm(e[:3]) < tol and np.linalg.norm(e[3:]) < 10 * tol:
+            # the errors are those before the step: once they are small, one more step
+            # and the solution is there
+            if self.ik_step(q, side, target) < tol and self.last_rot_error < 10 * tol:
                 break
         self.forward(q)
         e = pose_error(self.tool_se3(side), target)

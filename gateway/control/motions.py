@@ -247,7 +247,7 @@ class LineMove(_PathMotion):
             s = k / n
             for side in self.sides:
                 res = kin.ik(
-                    q, side, _interp(self.starts[side], self.targets[side], s), iters=60, tol=1e-6
+                    q, side, _interp(self.starts[side], self.targets[side], s), iters=30, tol=2e-5
                 )
                 where = f"at {100 * s:.0f} % of the line"
                 if res.error > 1e-4 or res.rot_error > 1e-3:
@@ -285,10 +285,9 @@ class LineMove(_PathMotion):
         s, finished = self._s(t)
         prev = self._prev
         prev[:] = ref.q
-        for side in self.sides:
-            target = _interp(self.starts[side], self.targets[side], s)
-            for _ in range(3 if finished else 1):
-                kin.ik_step(ref.q, side, target)
+        targets = {side: _interp(self.starts[side], self.targets[side], s) for side in self.sides}
+        for _ in range(3 if finished else 1):
+            kin.ik_steps(ref.q, targets)
         ref.qd[self.idx] = (ref.q[self.idx] - prev[self.idx]) / dt
         ref.qdd[self.idx] = 0.0
         if finished:
