@@ -55,7 +55,7 @@ def robot(gateway: Gateway, port: int) -> Iterator[Robot]:
 class GatewayProcess:
     """``rgw serve`` in a subprocess, ended by its pid."""
 
-    def __init__(self, port: int, state_dir: Path, *extra: str) -> None:
+    def __init__(self, port: int, state_dir: Path, *extra: str, command: str = "serve") -> None:
         self.port = port
         self.locator = locator(port)
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -66,7 +66,7 @@ class GatewayProcess:
                 sys.executable,
                 "-m",
                 "cli.main",
-                "serve",
+                command,
                 "--listen",
                 self.locator,
                 "--state-dir",

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
-from .conftest import ROOT, GatewayProcess
+import pytest
+
+from .conftest import ROOT, GatewayProcess, free_port
 
 
 def run(script: str, *args: str) -> str:
@@ -22,8 +25,6 @@ def run(script: str, *args: str) -> str:
 
 
 def test_plain_zenoh(tmp_path: Path) -> None:
-    from .conftest import free_port
-
     gp = GatewayProcess(free_port(), tmp_path, "--encoding", "json")
     try:
         gp.wait_ready()
@@ -49,3 +50,30 @@ def test_asyncio_client(gateway_process: GatewayProcess) -> None:
     assert "get_map_list refused: [unavailable]" in out
     assert "switch: switched to AUTONOMOUS" in out
     assert "status: AUTONOMOUS" in out
+
+
+@pytest.fixture(scope="module")
+def sim_process(tmp_path_factory: pytest.TempPathFactory) -> Iterator[GatewayProcess]:
+    """``rgw sim`` in a subprocess, as a user starts it (twice real time)."""
+    gp = GatewayProcess(free_port(), tmp_path_factory.mktemp("sim"), "--speed", "2", command="sim")
+    try:
+        gp.wait_ready(timeout=60)
+        yield gp
+    finally:
+        gp.stop()
+
+
+def test_joints(sim_process: GatewayProcess) -> None:
+    out = run("joints.py", sim_process.locator)
+    assert "LEFT_J4" in out and "NECK1 reached 0.500 rad" in out
+    assert "refused: [unknown_name] name[0]: unknown joint 'ELBOW'" in out
+
+
+def test_wholebody(sim_process: GatewayProcess) -> None:
+    out = run("wholebody.py", sim_process.locator)
+    assert "SpeedRatio 0.5: request" in out
+    assert "MoveJoint Torso: MoveRobot_Result(success=True" in out
+    assert "MoveLine Primary 5 cm forward and up: MoveRobot_Result(success=True" in out
+    assert "MoveLine out of reach: success=False: target:" in out
+    assert "streamed 200 frames" in out
+    assert "StopMove: stopped" in out

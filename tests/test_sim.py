@@ -412,3 +412,15 @@ def test_tcp_moves_the_tool_frame(bot: tuple[SimBackend, Robot]) -> None:
     st.close()
     assert math.dist(before, after) == pytest.approx(0.1, abs=1e-3)
     assert prop(robot, "TcpPrimary", "0, 0, 0, 1, 0, 0, 0").success
+
+
+def test_a_motion_waits_for_the_joints_still_moving(bot: tuple[SimBackend, Robot]) -> None:
+    """A MoveJoint right behind a joint_position command starts once the neck arrives,
+    rather than freezing a joint that is still moving (which faulted once)."""
+    backend, robot = bot
+    robot.publish("/control/joint_position", {"name": ["NECK1"], "position": [0.6]})
+    assert sim_until(backend, lambda: abs(backend.robot.read()[2][4]) > 0.1, seconds=2)
+    res = move(robot, "MoveJoint", "Torso", [0.05, -0.05, 0.0])
+    assert res.success, res.message
+    assert abs(q_of(backend)[4] - 0.6) < 1e-3
+    assert robot.next("/feedback/robot_server_state").status == "Idle"

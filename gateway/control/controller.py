@@ -658,7 +658,9 @@ class Controller:
             return self._tau, False
 
         # --- motion generation
-        if self.active is None and self.status != "Error":
+        # a queued motion starts from rest: while the tracker still moves joints (a
+        # joint_position target, the end of a stream), it waits for them to arrive
+        if self.active is None and self.status != "Error" and not self._tracking:
             with self.lock:
                 nxt = self.queue.popleft() if self.queue else None
             if nxt is not None:
