@@ -77,3 +77,18 @@ def test_wholebody(sim_process: GatewayProcess) -> None:
     assert "MoveLine out of reach: success=False: target:" in out
     assert "streamed 200 frames" in out
     assert "StopMove: stopped" in out
+
+
+def test_readme_sdk_snippet(sim_process: GatewayProcess) -> None:
+    """The README's SDK example works as written (on the test's port)."""
+    import re
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = re.search(r"```python\n(from gateway.client import connect.*?)```", text, re.S)
+    assert block is not None
+    code = block.group(1).replace("tcp/127.0.0.1:7447", sim_process.locator)
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    assert "success=True" in out.stdout
