@@ -25,6 +25,8 @@ EXAMPLES = {
     "rgw serve --backend mujoco --namespace r1 --names plain --listen tcp/127.0.0.1:7448",
     "sim": "rgw sim                         # the simulated robot on tcp/127.0.0.1:7447\n"
     "rgw sim --speed 5 --names plain     # five times real time, the robot's own names",
+    "ros2-bridge": "rgw ros2-bridge                 # the gateway on 127.0.0.1:7447, in ROS 2\n"
+    "ROS_DOMAIN_ID=7 rgw ros2-bridge --namespace r1 --connect tcp/127.0.0.1:7448",
     "list": "rgw list                        # every endpoint of the document, with twins\n"
     "rgw list --json | jq '.[] | select(.kind==\"srv\") | .name'",
     "info": "rgw info                        # what the gateway on 127.0.0.1:7447 serves",
@@ -151,6 +153,9 @@ def _parser() -> argparse.ArgumentParser:
         help="Hz of /feedback/robot_server_state (default 50)",
     )
 
+    rb = cmd("ros2-bridge", "serve the gateway's endpoints on ROS 2 (needs the ros2 extra)")
+    client_opts(rb)
+
     ls = cmd("list", "list every endpoint of the interface (no gateway needed)")
     ls.add_argument("--json", action="store_true", help="as JSON")
 
@@ -256,6 +261,35 @@ def cmd_serve(args: argparse.Namespace) -> int:
         stop.wait()
     finally:
         gw.close()
+    return 0
+
+
+def cmd_ros2_bridge(args: argparse.Namespace) -> int:
+    try:
+        from gateway.ros2.bridge import Bridge
+    except ImportError as e:
+        raise SystemExit(
+            f'rgw ros2-bridge: rclpy is not installed ({e}); pip install -e ".[ros2]"'
+        ) from None
+    bridge = Bridge(
+        args.connect or ["tcp/127.0.0.1:7447"], namespace=args.namespace, timeout=args.timeout
+    )
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    print(
+        f"robot-gateway ROS 2 bridge: {len(bridge.served)} endpoints bridged, "
+        f"{len(bridge.skipped)} not (interface packages not built)",
+        flush=True,
+    )
+    for name, why in sorted(bridge.skipped.items()):
+        print(f"  not bridged: {name}: {why}", flush=True)
+    thread = bridge.start()
+    try:
+        stop.wait()
+    finally:
+        bridge.close()
+        thread.join(timeout=2)
     return 0
 
 
@@ -538,6 +572,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
 COMMANDS = {
     "serve": cmd_serve,
     "sim": cmd_serve,
+    "ros2-bridge": cmd_ros2_bridge,
     "list": cmd_list,
     "info": cmd_info,
     "echo": cmd_echo,

@@ -17,7 +17,18 @@ from gateway.supervisor import Supervisor
 
 from .conftest import ROOT, free_port, locator
 
-COMMANDS = ["serve", "sim", "list", "info", "echo", "pub", "call", "action", "schema"]
+COMMANDS = [
+    "serve",
+    "sim",
+    "ros2-bridge",
+    "list",
+    "info",
+    "echo",
+    "pub",
+    "call",
+    "action",
+    "schema",
+]
 
 
 def rgw(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:

@@ -1,0 +1,2 @@
+SystemMode current_mode
+SystemMode startup_mode

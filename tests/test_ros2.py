@@ -1,0 +1,218 @@
+"""The rclpy bridge with a real rclpy: ROS 2 nodes see the gateway's endpoints.
+
+DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) in a domain of this
+test run's own, so that runs side by side do not meet.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Empty, Trigger  # noqa: E402
+
+import schemas as S  # noqa: E402
+from gateway.client import connect  # noqa: E402
+
+from .conftest import ROOT, GatewayProcess, free_port  # noqa: E402
+
+
+class BridgeProcess:
+    def __init__(self, locator: str, log: Path) -> None:
+        self._log = log.open("w")
+        self.log_path = log
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "cli.main", "ros2-bridge", "--connect", locator],
+            cwd=ROOT,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+        )
+
+    def wait_ready(self, timeout: float = 60) -> None:
+        deadline = time.monotonic() + timeout
+        while "endpoints bridged" not in self.log_path.read_text():
+            assert self.proc.poll() is None, self.log_path.read_text()
+            assert time.monotonic() < deadline, self.log_path.read_text()
+            time.sleep(0.05)
+
+    def stop(self) -> str:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.log_path.read_text()
+
+
+@pytest.fixture(scope="module")
+def ros() -> Iterator[Node]:
+    rclpy.init()
+    node = Node("robot_gateway_test")
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+@pytest.fixture(scope="module")
+def stack(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> Iterator[tuple[GatewayProcess, BridgeProcess]]:
+    d = tmp_path_factory.mktemp("ros2")
+    gw = GatewayProcess(free_port(), d, "--speed", "2", command="sim")
+    gw.wait_ready(timeout=60)
+    br = BridgeProcess(gw.locator, d / "bridge.log")
+    try:
+        br.wait_ready()
+        yield gw, br
+    finally:
+        br.stop()
+        gw.stop()
+
+
+def spin_until(node: Node, pred: Any, timeout: float = 20.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return bool(pred())
+
+
+def call(node: Node, cls: Any, name: str, request: Any) -> Any:
+    client = node.create_client(cls, name)
+    try:
+        assert client.wait_for_service(timeout_sec=20), f"{name} is not served"
+        future = client.call_async(request)
+        assert spin_until(node, future.done), f"{name} did not answer"
+        return future.result()
+    finally:
+        node.destroy_client(client)
+
+
+def test_joint_feedback_and_control(ros: Node, stack: Any) -> None:
+    got: list[JointState] = []
+    sub = ros.create_subscription(JointState, "/feedback/joint_sim", got.append, 10)
+    pub = ros.create_publisher(JointState, "/control/joint_position_sim", 10)
+    try:
+        assert spin_until(ros, lambda: got)
+        assert list(got[-1].name) == list(S.JOINT_NAMES)
+        assert len(got[-1].position) == 20
+        target = JointState(name=["NECK1"], position=[0.4])
+
+        def there() -> bool:
+            pub.publish(target)  # until DDS has matched the bridge's subscription
+            return abs(got[-1].position[4] - 0.4) < 1e-3
+
+        assert spin_until(ros, there, timeout=30)
+    finally:
+        ros.destroy_subscription(sub)
+        ros.destroy_publisher(pub)
+
+
+def test_trigger_and_empty_services_answer(ros: Node, stack: Any) -> None:
+    r = call(ros, Trigger, "/mapping_node/start_mapping", Trigger.Request())
+    # the simulator has no mapping yet: the gateway's reply_err, readable in ROS
+    assert r.success is False and r.message.startswith("[unavailable]")
+    assert "/mapping_node/start_mapping" in r.message
+    assert call(ros, Empty, "/save_charging_pose", Empty.Request()) is not None
+
+
+def test_parity_of_errors_between_ros_and_zenoh(ros: Node, stack: Any) -> None:
+    """The same bad command through ROS and through Zenoh gets the same refusal."""
+    gw, _ = stack
+    with connect(gw.locator) as robot:
+        events = robot.events()
+        bad = {"name": ["NECK1", "ELBOW"], "position": [0.1, 0.2]}
+        robot.node.publisher("/control/joint_position_sim", "command").put(bad)
+        deadline = time.monotonic() + 10
+        while events.count < 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        via_zenoh = events.latest()
+        pub = ros.create_publisher(JointState, "/control/joint_position_sim", 10)
+        try:
+            msg = JointState(name=["NECK1", "ELBOW"], position=[0.1, 0.2])
+
+            def refused_again() -> bool:
+                pub.publish(msg)
+                return events.count >= 2
+
+            assert spin_until(ros, refused_again, timeout=30)
+        finally:
+            ros.destroy_publisher(pub)
+        via_ros = events.latest()
+    assert via_zenoh is not None and via_ros is not None
+    assert (via_ros.code, via_ros.field, via_ros.message) == (
+        via_zenoh.code,
+        via_zenoh.field,
+        via_zenoh.message,
+    )
+    assert via_ros.field == "name[1]" and "ELBOW" in via_ros.message
+
+
+def test_clock_from_the_simulator(ros: Node, stack: Any) -> None:
+    from rosgraph_msgs.msg import Clock
+
+    got: list[Any] = []
+    sub = ros.create_subscription(Clock, "/clock", got.append, 10)
+    try:
+        assert spin_until(ros, lambda: len(got) >= 2)
+        assert (got[-1].clock.sec, got[-1].clock.nanosec) > (got[0].clock.sec, got[0].clock.nanosec)
+    finally:
+        ros.destroy_subscription(sub)
+
+
+def test_bridge_reports_what_it_cannot_serve(stack: Any) -> None:
+    _, br = stack
+    log = br.log_path.read_text()
+    assert (
+        "not bridged: /control/move_robot_sim: robot_interfaces/action/MoveRobot: the "
+        "interface package 'robot_interfaces' is not built here" in log
+    )
+    assert "endpoints bridged" in log
+
+
+def test_survives_restarts(ros: Node, tmp_path: Path) -> None:
+    """The bridge survives the gateway restarting; the gateway survives the bridge dying."""
+    port = free_port()
+    gw = GatewayProcess(port, tmp_path, "--speed", "2", command="sim")
+    gw.wait_ready(timeout=60)
+    br = BridgeProcess(gw.locator, tmp_path / "bridge.log")
+    got: list[JointState] = []
+    sub = ros.create_subscription(JointState, "/feedback/joint_sim", got.append, 10)
+    try:
+        br.wait_ready()
+        assert spin_until(ros, lambda: got)
+        gw.stop()
+        gw = GatewayProcess(port, tmp_path, "--speed", "2", command="sim")
+        gw.wait_ready(timeout=60)
+        got.clear()
+        assert spin_until(ros, lambda: got, timeout=30), "no joints after the restart"
+        assert br.proc.poll() is None
+        br.proc.kill()  # the bridge dies
+        br.proc.wait()
+        with connect(gw.locator, timeout=10) as robot:
+            assert robot.next("/feedback/joint", timeout=10).name == list(S.JOINT_NAMES)
+    finally:
+        ros.destroy_subscription(sub)
+        br.stop()
+        gw.stop()
