@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import pytest
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -216,3 +217,101 @@ def test_survives_restarts(ros: Node, tmp_path: Path) -> None:
         ros.destroy_subscription(sub)
         br.stop()
         gw.stop()
+
+
+# --- actions through the bridge ------------------------------------------------------
+# The robot's own action types need their interface packages built (colcon); the
+# bridge's action path is the same for every type, so it is exercised here with a
+# standard one, test_msgs/action/Fibonacci, served by a gateway-side ActionServer.
+
+
+class FibGoal(S.Strict):
+    order: int = 0
+
+
+class FibSequence(S.Lenient):
+    sequence: list[int] = msgspec.field(default_factory=list)
+
+
+FIB = S.ActionType("test_msgs/action/Fibonacci", FibGoal, FibSequence, FibSequence)
+
+
+@pytest.fixture
+def fib_bridge(ros: Node, tmp_path: Path) -> Iterator[tuple[Any, Any]]:
+    from backends import NullBackend
+    from gateway.ros2.bridge import Bridge
+    from gateway.server import Gateway
+    from gateway.transport import ActionServer, GoalRejected
+
+    fib = pytest.importorskip("test_msgs.action").Fibonacci
+
+    def accept(goal: FibGoal) -> None:
+        if not 0 <= goal.order <= 46:  # fib(46) is the last that fits int32
+            raise GoalRejected(f"order: {goal.order} is out of range [0, 46]")
+
+    def execute(goal: Any) -> FibSequence:
+        seq = [0, 1][: goal.goal.order]
+        while len(seq) < goal.goal.order:
+            if goal.wait_cancel(0.05):
+                return goal.canceled(FibSequence(sequence=seq))
+            seq.append(seq[-1] + seq[-2])
+            goal.publish_feedback(FibSequence(sequence=seq))
+        return FibSequence(sequence=seq)
+
+    port = free_port()
+    gw = Gateway(NullBackend(), listen=[f"tcp/127.0.0.1:{port}"], state_dir=tmp_path)
+    ActionServer(gw.node, "/test/fibonacci", FIB, execute, accept=accept)
+    bridge = Bridge([f"tcp/127.0.0.1:{port}"], node_name="fib_bridge")
+    bridge._action("/test/fibonacci", fib, FIB)
+    thread = bridge.start()
+    try:
+        yield fib, bridge
+    finally:
+        bridge.close()
+        thread.join(timeout=5)
+        gw.close()
+
+
+def test_actions_through_the_bridge(ros: Node, fib_bridge: tuple[Any, Any]) -> None:
+    from action_msgs.msg import GoalStatus
+    from rclpy.action import ActionClient as RosActionClient
+
+    fib, _ = fib_bridge
+    client = RosActionClient(ros, fib, "/test/fibonacci")
+    try:
+        assert client.wait_for_server(timeout_sec=20)
+        feedback: list[Any] = []
+
+        def send(order: int) -> Any:
+            fut = client.send_goal_async(fib.Goal(order=order), feedback_callback=feedback.append)
+            assert spin_until(ros, fut.done)
+            return fut.result()
+
+        h = send(8)
+        assert h.accepted
+        res = h.get_result_async()
+        assert spin_until(ros, res.done)
+        assert res.result().status == GoalStatus.STATUS_SUCCEEDED
+        assert list(res.result().result.sequence) == [0, 1, 1, 2, 3, 5, 8, 13]
+        assert spin_until(ros, lambda: len(feedback) >= 6)
+        assert list(feedback[-1].feedback.sequence)[:3] == [0, 1, 1]
+
+        assert not send(99).accepted  # refused by the gateway side, as over Zenoh
+
+        long = send(46)  # 2.3 s at 50 ms a step
+        assert long.accepted
+        cancel = long.cancel_goal_async()
+        assert spin_until(ros, cancel.done)
+        assert len(cancel.result().goals_canceling) == 1
+        res = long.get_result_async()
+        assert spin_until(ros, res.done)
+        assert res.result().status == GoalStatus.STATUS_CANCELED
+        assert len(res.result().result.sequence) < 46
+
+        # several goals at once
+        handles = [send(n) for n in (5, 6, 7)]
+        results = [h.get_result_async() for h in handles]
+        assert spin_until(ros, lambda: all(r.done() for r in results))
+        assert [len(r.result().result.sequence) for r in results] == [5, 6, 7]
+    finally:
+        client.destroy()

@@ -35,7 +35,15 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from gateway.client import Robot, connect
 from gateway.transport import CODEC, ActionClient, GoalRejected, ServiceError, format_of
 from gateway.transport.node import _bytes
-from schemas import ACTIONS, BY_NAME, SERVICES, STATUS_CANCELED, STATUS_SUCCEEDED, Clock
+from schemas import (
+    ACTIONS,
+    BY_NAME,
+    SERVICES,
+    STATUS_CANCELED,
+    STATUS_SUCCEEDED,
+    ActionType,
+    Clock,
+)
 from schemas import message_type as struct_of_topic
 
 from .convert import InterfaceMissing, fill_ros, from_ros, ros_class, to_ros
@@ -103,7 +111,7 @@ class Bridge:
         elif kind == "srv":
             self._service(name, ros_class(type_name), type_name)
         else:
-            self._action(name, ros_class(type_name), type_name)
+            self._action(name, ros_class(type_name), ACTIONS[type_name])
 
     def _topic_out(
         self, name: str, cls: Any, struct: type[msgspec.Struct], qos: QoSProfile
@@ -160,10 +168,10 @@ class Bridge:
             self.node.create_service(cls, self.ros_name(name), on_call, callback_group=self.group)
         )
 
-    def _action(self, name: str, cls: Any, type_name: str) -> None:
-        act = ACTIONS[type_name]
+    def _action(self, name: str, cls: Any, act: ActionType) -> None:
         client = ActionClient(self.robot.node, name, act)
-        pending: dict[int, Any] = {}  # id(ROS goal request) -> the Zenoh goal
+        pending: dict[int, Any] = {}  # id(ROS goal request) -> the Zenoh goal, until it runs
+        running: dict[bytes, Any] = {}  # ROS goal id -> the Zenoh goal, while it runs
         lock = threading.Lock()
 
         def on_goal(goal_request: Any) -> GoalResponse:
@@ -178,15 +186,27 @@ class Bridge:
 
         def on_cancel(goal_handle: Any) -> CancelResponse:
             with lock:
-                zgoal = pending.get(id(goal_handle.request))
+                zgoal = running.get(bytes(goal_handle.goal_id.uuid)) or pending.get(
+                    id(goal_handle.request)
+                )
             if zgoal is None:
                 return CancelResponse.REJECT
             r = zgoal.cancel()
             return CancelResponse.ACCEPT if r.goals_canceling else CancelResponse.REJECT
 
         def execute(goal_handle: Any) -> Any:
+            uuid = bytes(goal_handle.goal_id.uuid)
             with lock:
                 zgoal = pending.pop(id(goal_handle.request), None)
+                if zgoal is not None:
+                    running[uuid] = zgoal
+            try:
+                return run(goal_handle, zgoal)
+            finally:
+                with lock:
+                    running.pop(uuid, None)
+
+        def run(goal_handle: Any, zgoal: Any) -> Any:
             result_cls = cls.Result
             if zgoal is None:
                 goal_handle.abort()
