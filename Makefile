@@ -25,12 +25,14 @@ check: lint typecheck test
 
 docs:
 	$(PY) -m schemas.docs > docs/interface.md
+	$(PY) -m gateway.ros2.idl ros2
 	rm -rf docs/schema && $(PY) -m cli.main schema --all --out docs/schema
 
 bench:
 	$(PY) bench/codec.py
 	$(PY) bench/transport.py
 	$(PY) bench/control.py
+	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=42 $(PY) bench/ros2_bridge.py
 
 serve:
 	$(VENV)/bin/rgw sim

@@ -28,7 +28,7 @@ import msgspec
 import rclpy
 from rclpy.action.server import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node as RosNode
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
@@ -252,7 +252,10 @@ class Bridge:
     def spin(self) -> None:
         """Run until :meth:`close` (from another thread or a signal handler)."""
         while not self._stop.is_set() and rclpy.ok():
-            self.executor.spin_once(timeout_sec=0.1)
+            try:
+                self.executor.spin_once(timeout_sec=0.1)
+            except ExternalShutdownException:  # rclpy was shut down under us: done
+                return
 
     def start(self) -> threading.Thread:
         t = threading.Thread(target=self.spin, name="ros2-bridge", daemon=True)
