@@ -35,23 +35,47 @@ from schemas import (
     Time,
 )
 
+from . import world
 from .description import BY_JOINT, HOME, mjcf
+from .parts import Tool
+from .periphery import PROVIDES as PERIPHERY
+from .periphery import Periphery
 from .robot import MujocoRobot
 
 log = logging.getLogger("robot_gateway.sim")
 
 JOINT_FB = "/feedback/joint"
 STATE_FB = "/feedback/robot_server_state"
-PROVIDES = frozenset(
-    {
-        JOINT_FB,
-        STATE_FB,
-        "/control/joint_position",
-        "/control/set_property",
-        "/control/move_robot",
-        "/control/streaming_command",
-    }
+PROVIDES = (
+    frozenset(
+        {
+            JOINT_FB,
+            STATE_FB,
+            "/control/joint_position",
+            "/control/set_property",
+            "/control/move_robot",
+            "/control/streaming_command",
+        }
+    )
+    | PERIPHERY
 )
+
+
+def parse_end_effector(spec: str) -> tuple[Tool, Tool]:
+    """``hands``, ``grippers``, or per arm: ``left=hand,right=gripper``."""
+    if spec in ("hands", "grippers"):
+        t: Tool = "hand" if spec == "hands" else "gripper"
+        return (t, t)
+    out: dict[str, Tool] = {}
+    for part in spec.split(","):
+        side, _, tool = part.partition("=")
+        if side.strip() not in ("left", "right") or tool.strip() not in ("hand", "gripper"):
+            raise ValueError(
+                f"end effector {spec!r}: use hands, grippers or "
+                "left=hand|gripper,right=hand|gripper"
+            )
+        out[side.strip()] = tool.strip()  # type: ignore[assignment]
+    return (out.get("left", "hand"), out.get("right", "hand"))
 
 
 def limits_from_description() -> Limits:
@@ -82,6 +106,8 @@ class SimBackend(Backend):
         state_rate: float = 50.0,
         stream_watchdog: float = 0.2,
         timestep: float = 0.001,
+        scene: str = "room",
+        end_effector: str = "hands",
     ) -> None:
         if speed < 0:
             raise ValueError(f"speed must be >= 0 (0: as fast as possible), got {speed}")
@@ -89,10 +115,14 @@ class SimBackend(Backend):
             if not 1.0 <= rate <= 1.0 / timestep:
                 raise ValueError(f"{what} must be in [1, {1 / timestep:g}] Hz, got {rate}")
         self.speed = speed
-        xml = mjcf(timestep=timestep)
+        self.tools = parse_end_effector(end_effector)
+        self.scene = scene
+        xml = mjcf(world=world.scene(scene), timestep=timestep, floating=True, tools=self.tools)
         home = np.array([HOME[n] for n in JOINT_NAMES])
         self.robot = MujocoRobot(xml, HOME)
-        self.kin = Kinematics(xml, home)
+        # the controller's model: the same robot, tools rigid on the wrists, base fixed
+        self.kin = Kinematics(mjcf(timestep=timestep, tools=self.tools, rigid=True), home)
+        self.periphery = Periphery(self.robot.model, self.robot.data, self.tools)
         self.controller = Controller(
             self.kin,
             limits_from_description(),
@@ -147,11 +177,13 @@ class SimBackend(Backend):
                 t, q, qd, wrench = robot.read()
                 tau, enabled = ctl.update(t, q, qd)
                 robot.write(tau, enabled)
+                self.periphery.update(t, robot.dt)
                 for fn in self._hooks:
                     fn(robot)
                 robot.step()
                 self._cycle += 1
                 k = self._cycle
+                self.periphery.publish(k, t, self.hub)
                 if k % self._joint_every == 0:
                     self._publish_joints(t, q, qd, robot.applied)
                 if k % self._state_every == 0:
@@ -213,6 +245,8 @@ class SimBackend(Backend):
             self.controller.command_joints(msg.name, msg.position)
         elif name == "/control/streaming_command":
             self.controller.stream_frame(msg.request_id, msg.position, msg.streaming_finished)
+        elif name in PERIPHERY:
+            self.periphery.on_command(name, msg)
         else:
             super().on_command(name, msg)
 

@@ -20,6 +20,9 @@ from typing import Final
 
 from schemas import JOINT_NAMES
 
+from . import parts
+from .parts import Tool
+
 
 class DescriptionError(ValueError):
     """A link or joint of the description breaks a physical rule."""
@@ -332,7 +335,9 @@ def _v(t: tuple[float, ...]) -> str:
     return " ".join(f"{x:.6g}" for x in t)
 
 
-def _body_xml(link: Link, children: dict[str, list[Link]], indent: int) -> list[str]:
+def _body_xml(
+    link: Link, children: dict[str, list[Link]], indent: int, extras: dict[str, str]
+) -> list[str]:
     pad = "  " * indent
     out = [
         f'{pad}<body name="{link.name}" pos="{_v(link.pos)}">',
@@ -348,32 +353,60 @@ def _body_xml(link: Link, children: dict[str, list[Link]], indent: int) -> list[
         )
     for name, p in link.sites:
         out.append(f'{pad}  <site name="{name}" pos="{_v(p)}" size="0.01"/>')
+    if link.name in extras:
+        out.append(extras[link.name])
     for child in children.get(link.name, []):
-        out += _body_xml(child, children, indent + 1)
+        out += _body_xml(child, children, indent + 1, extras)
     out.append(f"{pad}</body>")
     return out
 
 
-def robot_xml(indent: int = 2) -> list[str]:
-    """The robot's ``<body>`` tree, rooted at a fixed base on the floor."""
+def robot_xml(
+    indent: int = 2,
+    floating: bool = False,
+    tools: tuple[Tool, Tool] = ("hand", "hand"),
+    rigid: bool = False,
+) -> list[str]:
+    """The robot's ``<body>`` tree: the base (on a free joint and four swerve modules
+    when ``floating``), the 20 joints, and a tool on each flange (``rigid``: no tool
+    joints, for Pinocchio)."""
     children: dict[str, list[Link]] = {}
     for link in LINKS:
         children.setdefault(link.parent, []).append(link)
+    extras = {
+        f"{side}_flange": (parts.hand if tool == "hand" else parts.gripper)(side, rigid)
+        for side, tool in zip(("left", "right"), tools, strict=True)
+    }
     pad = "  " * indent
     out = [
         f'{pad}<body name="base" pos="0 0 0">',
+        *([f'{pad}  <freejoint name="base"/>'] if floating else []),
         f'{pad}  <inertial pos="0 0 0.2" mass="40" diaginertia="1.5 1.8 2.2"/>',
         f'{pad}  <geom class="robot" type="box" pos="0 0 0.2" size="0.3 0.25 0.15"/>',
         f'{pad}  <site name="base_footprint" pos="0 0 0" size="0.01"/>',
+        f'{pad}  <site name="imu_chassis_link" pos="0 0 0.2" size="0.01"/>',
+        f'{pad}  <site name="laser_forward_link" pos="0.31 0 0.3" size="0.01"/>',
+        f'{pad}  <site name="laser_back_link" pos="-0.31 0 0.3" euler="0 0 3.14159265" '
+        'size="0.01"/>',
     ]
+    if floating:
+        out.append(parts.base_modules())
     for child in children["base"]:
-        out += _body_xml(child, children, indent + 1)
+        out += _body_xml(child, children, indent + 1, extras)
     out.append(f"{pad}</body>")
     return out
 
 
-def mjcf(world: str = "", timestep: float = 0.001) -> str:
-    """The MJCF of the robot (fixed base) in ``world`` (extra worldbody XML)."""
+def mjcf(
+    world: str = "",
+    timestep: float = 0.001,
+    floating: bool = False,
+    tools: tuple[Tool, Tool] = ("hand", "hand"),
+    rigid: bool = False,
+) -> str:
+    """The MJCF of the robot in ``world`` (extra worldbody XML): on a fixed base, or on
+    its swerve base (``floating``) with the IMU and the tools' actuators; ``rigid``
+    leaves out every joint but the 20 (the model the controller's Pinocchio reads)."""
     if not 1e-4 <= timestep <= 0.01:
         raise DescriptionError(f"timestep must be in [1e-4, 1e-2] s, got {timestep}")
     motors = "\n".join(
@@ -386,13 +419,26 @@ def mjcf(world: str = "", timestep: float = 0.001) -> str:
         f'    <torque name="{s}_torque" site="{s}_ft"/>'
         for s in ("left", "right")
     )
-    body = "\n".join(robot_xml())
+    body = "\n".join(robot_xml(floating=floating, tools=tools, rigid=rigid))
+    extra_act, extra_sensors, equalities = "", "", ""
+    if not rigid:
+        acts, eqs = [], []
+        for side, tool in zip(("left", "right"), tools, strict=True):
+            acts.append((parts.hand_actuators if tool == "hand" else parts.gripper_actuators)(side))
+            eqs.append(
+                (parts.hand_equalities if tool == "hand" else parts.gripper_equalities)(side)
+            )
+        if floating:
+            acts.append(parts.base_actuators())
+            extra_sensors = parts.base_sensors()
+        extra_act = "\n".join(acts)
+        equalities = "  <equality>\n" + "\n".join(eqs) + "\n  </equality>"
     return f"""<mujoco model="robot-gateway humanoid">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{timestep:g}" integrator="implicitfast"/>
   <default>
     <default class="robot">
-      <geom contype="1" conaffinity="2" rgba="0.75 0.77 0.8 1" density="0"/>
+      <geom contype="1" conaffinity="2" rgba="0.75 0.77 0.8 1" density="0" group="1"/>
     </default>
   </default>
   <worldbody>
@@ -404,9 +450,12 @@ def mjcf(world: str = "", timestep: float = 0.001) -> str:
   </worldbody>
   <actuator>
 {motors}
+{extra_act}
   </actuator>
+{equalities}
   <sensor>
 {sensors}
+{extra_sensors}
   </sensor>
 </mujoco>
 """

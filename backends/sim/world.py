@@ -1,0 +1,76 @@
+"""The worlds the robot lives in: a room with walls, a doorway, furniture, a table with
+objects to grasp and a charging dock.
+
+Scenes: ``room`` (the robot in the middle of the room, nothing within arm's reach) and
+``grasp`` (the room, plus a small stand with a box right under the right hand). World
+geoms are in geom group 0 and the robot's in group 1, so the lidars see only the world.
+Walls are 2.5 m high; the room spans x in [-3, 5] m and y in [-3, 3] m.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+SCENES: Final = ("room", "grasp")
+
+#: Walls as (name, centre x, centre y, half length x, half length y).
+WALLS: Final = (
+    ("wall_front", 5.0, 0.0, 0.05, 3.0),
+    ("wall_back", -3.0, 0.0, 0.05, 3.0),
+    ("wall_left", 1.0, 3.0, 4.0, 0.05),
+    ("wall_right", 1.0, -3.0, 4.0, 0.05),
+    # an inner wall across the room at x = 3 with a 1 m doorway at y in [-0.5, 0.5]
+    ("wall_inner_left", 3.0, 1.75, 0.05, 1.25),
+    ("wall_inner_right", 3.0, -1.75, 0.05, 1.25),
+)
+WALL_HEIGHT: Final = 2.5
+TABLE: Final = (1.8, 1.6, 0.4, 0.6, 0.75)  # centre x, y, half x, half y, height
+DOCK: Final = (-2.85, -2.0)  # the charger, against the back wall
+#: The grasp scene's box: centre (x, y, z) in m, half size, mass kg.
+GRASP_BOX: Final = ((0.47, -0.33, 1.02), 0.02, 0.1)
+
+
+def _wall(name: str, x: float, y: float, hx: float, hy: float) -> str:
+    h = WALL_HEIGHT / 2
+    return (
+        f'    <geom name="{name}" type="box" pos="{x:g} {y:g} {h:g}" '
+        f'size="{hx:g} {hy:g} {h:g}" rgba="0.85 0.83 0.78 1" contype="2" conaffinity="1"/>'
+    )
+
+
+def scene(name: str = "room") -> str:
+    if name not in SCENES:
+        raise ValueError(f"scene must be one of {', '.join(SCENES)}, got {name!r}")
+    tx, ty, thx, thy, th = TABLE
+    parts = [_wall(*w) for w in WALLS]
+    parts.append(f"""    <body name="table" pos="{tx:g} {ty:g} 0">
+      <geom type="box" pos="0 0 {th - 0.02:g}" size="{thx:g} {thy:g} 0.02" rgba="0.55 0.4 0.25 1"
+            contype="2" conaffinity="1"/>
+      <geom type="box" pos="0 0 {(th - 0.04) / 2:g}" size="0.05 0.05 {(th - 0.04) / 2:g}"
+            rgba="0.45 0.3 0.2 1" contype="2" conaffinity="1"/>
+    </body>""")
+    for k, (size, mass) in enumerate(((0.02, 0.1), (0.03, 0.2), (0.04, 0.4))):
+        x = tx - 0.2 + 0.2 * k
+        parts.append(f"""    <body name="object_{k}" pos="{x:g} {ty:g} {th + size:g}">
+      <freejoint/>
+      <geom type="box" size="{size:g} {size:g} {size:g}" mass="{mass:g}" rgba="0.2 0.5 0.8 1"
+            contype="2" conaffinity="3" friction="1 0.02 0.001"/>
+    </body>""")
+    dx, dy = DOCK
+    parts.append(f"""    <body name="charging_dock" pos="{dx:g} {dy:g} 0">
+      <geom type="box" pos="0 0 0.15" size="0.1 0.25 0.15" rgba="0.2 0.2 0.25 1" contype="2"
+            conaffinity="1"/>
+      <site name="charging_contacts" pos="0.11 0 0.1" size="0.02"/>
+    </body>
+    <geom name="shelf" type="box" pos="4.5 -2.2 0.9" size="0.25 0.6 0.9"
+          rgba="0.6 0.6 0.65 1" contype="2" conaffinity="1"/>""")
+    if name == "grasp":
+        (bx, by, bz), half, mass = GRASP_BOX
+        parts.append(f"""    <geom name="stand" type="box" pos="{bx:g} {by:g} {(bz - half) / 2:g}"
+          size="0.04 0.04 {(bz - half) / 2:g}" rgba="0.5 0.5 0.5 1" contype="2" conaffinity="1"/>
+    <body name="grasp_box" pos="{bx:g} {by:g} {bz:g}">
+      <freejoint/>
+      <geom type="box" size="{half:g} {half:g} {half:g}" mass="{mass:g}"
+            rgba="0.9 0.4 0.1 1" contype="2" conaffinity="3" friction="1.5 0.02 0.002"/>
+    </body>""")
+    return "\n".join(parts)
