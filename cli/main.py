@@ -147,6 +147,18 @@ def _parser() -> argparse.ArgumentParser:
         help="Hz of /feedback/joint (default 200, up to 1000)",
     )
     sim.add_argument(
+        "--scene",
+        choices=("room", "grasp"),
+        default="room",
+        help="the world: room (default), or grasp (a box by the right hand)",
+    )
+    sim.add_argument(
+        "--end-effector",
+        default="hands",
+        metavar="TOOLS",
+        help="hands (default), grippers, or per arm: left=hand,right=gripper",
+    )
+    sim.add_argument(
         "--state-rate",
         type=float,
         default=50.0,
@@ -229,7 +241,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
         try:
             backend: Any = SimBackend(
-                speed=args.speed, joint_rate=args.joint_rate, state_rate=args.state_rate
+                speed=args.speed,
+                joint_rate=args.joint_rate,
+                state_rate=args.state_rate,
+                scene=args.scene,
+                end_effector=args.end_effector,
             )
         except ValueError as e:
             raise SystemExit(f"rgw sim: {e}") from None

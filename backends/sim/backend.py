@@ -174,10 +174,12 @@ class SimBackend(Backend):
         try:
             while not self._stop.is_set():
                 c0 = time.perf_counter()
+                k0 = self._cycle
                 t, q, qd, wrench = robot.read()
                 tau, enabled = ctl.update(t, q, qd)
                 robot.write(tau, enabled)
-                self.periphery.update(t, robot.dt)
+                if k0 % 2 == 0:  # hands, grippers and wheels are servoed at 500 Hz
+                    self.periphery.update(t, 2 * robot.dt)
                 for fn in self._hooks:
                     fn(robot)
                 robot.step()

@@ -125,7 +125,11 @@ def gripper(side: str, rigid: bool = False) -> str:
 
 def gripper_equalities(side: str) -> str:
     p = f"{side}_gripper"
-    return f'    <joint joint1="{p}_finger_b" joint2="{p}_finger_a" polycoef="0 1 0 0 0"/>'
+    # stiff: under a squeeze the fingers must stay mirrored, or the part slides across
+    return (
+        f'    <joint joint1="{p}_finger_b" joint2="{p}_finger_a" polycoef="0 1 0 0 0" '
+        'solref="0.004 1" solimp="0.99 0.999 0.001"/>'
+    )
 
 
 def gripper_actuators(side: str) -> str:

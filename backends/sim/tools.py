@@ -21,8 +21,8 @@ from .parts import FINGER_OPEN, GRIPPER_FORCE, GRIPPER_SPEED, HAND, HAND_SPEED
 
 KP_HAND: Final = 3.0  # Nm/rad
 KD_HAND: Final = 0.05
-KP_GRIP: Final = 2000.0  # N/m
-KD_GRIP: Final = 20.0
+KP_GRIP: Final = 5000.0  # N/m
+KD_GRIP: Final = 15.0
 
 
 def _state(
@@ -32,10 +32,13 @@ def _state(
     err: np.ndarray,
     moving: float,
     stalled: float,
+    push: float = 0.95,
 ) -> list[int]:
+    """STALL: pushing with at least ``push`` of the limit, not moving, short of the
+    target (err, a share of the range); RUNNING: moving or short of it; else IDLE."""
     out = []
     for k in range(len(effort)):
-        if abs(effort[k]) >= 0.95 * limit[k] and abs(vel[k]) < stalled and abs(err[k]) > 0.02:
+        if abs(effort[k]) >= push * limit[k] and abs(vel[k]) < stalled and abs(err[k]) > 0.02:
             out.append(STALL)
         elif abs(vel[k]) > moving or abs(err[k]) > 0.02:
             out.append(RUNNING)
@@ -128,6 +131,8 @@ class Gripper:
         s, sd = float(self.d.qpos[self.q]), float(self.d.qvel[self.v])
         pos = min(100.0, max(0.0, (1.0 - s / FINGER_OPEN) * 100.0))
         err = (self.goal - s) / FINGER_OPEN
+        # a gripper squeezing a part holds it short of closed, pushing hard but not at its
+        # limit (the fingers' own stiffness takes a share): a third of it is a grip
         state = _state(
             np.array([self.force]),
             np.array([GRIPPER_FORCE]),
@@ -135,6 +140,7 @@ class Gripper:
             np.array([err]),
             0.002,
             0.005,
+            push=0.33,
         )
         return [pos], state
 

@@ -2,7 +2,8 @@
 objects to grasp and a charging dock.
 
 Scenes: ``room`` (the robot in the middle of the room, nothing within arm's reach) and
-``grasp`` (the room, plus a small stand with a box right under the right hand). World
+``grasp`` (the room, plus a slim stand, narrower than the box so fingers can close
+under it, with a box by the right hand). World
 geoms are in geom group 0 and the robot's in group 1, so the lidars see only the world.
 Walls are 2.5 m high; the room spans x in [-3, 5] m and y in [-3, 3] m.
 """
@@ -27,7 +28,7 @@ WALL_HEIGHT: Final = 2.5
 TABLE: Final = (1.8, 1.6, 0.4, 0.6, 0.75)  # centre x, y, half x, half y, height
 DOCK: Final = (-2.85, -2.0)  # the charger, against the back wall
 #: The grasp scene's box: centre (x, y, z) in m, half size, mass kg.
-GRASP_BOX: Final = ((0.47, -0.33, 1.02), 0.02, 0.1)
+GRASP_BOX: Final = ((0.35, -0.25, 0.90), 0.02, 0.1)
 
 
 def _wall(name: str, x: float, y: float, hx: float, hy: float) -> str:
@@ -67,7 +68,8 @@ def scene(name: str = "room") -> str:
     if name == "grasp":
         (bx, by, bz), half, mass = GRASP_BOX
         parts.append(f"""    <geom name="stand" type="box" pos="{bx:g} {by:g} {(bz - half) / 2:g}"
-          size="0.04 0.04 {(bz - half) / 2:g}" rgba="0.5 0.5 0.5 1" contype="2" conaffinity="1"/>
+          size="0.012 0.012 {(bz - half) / 2:g}" rgba="0.5 0.5 0.5 1" contype="2"
+          conaffinity="1"/>
     <body name="grasp_box" pos="{bx:g} {by:g} {bz:g}">
       <freejoint/>
       <geom type="box" size="{half:g} {half:g} {half:g}" mass="{mass:g}"
