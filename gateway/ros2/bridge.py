@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -220,7 +221,15 @@ class Bridge:
             if res.status == STATUS_SUCCEEDED:
                 goal_handle.succeed()
             elif res.status == STATUS_CANCELED:
-                goal_handle.canceled()
+                # the Zenoh side may finish the cancel before rclpy has moved the goal to
+                # CANCELING (canceled() is refused before that): give it a moment
+                deadline = time.monotonic() + 2.0
+                while not goal_handle.is_cancel_requested and time.monotonic() < deadline:
+                    time.sleep(0.001)
+                if goal_handle.is_cancel_requested:
+                    goal_handle.canceled()
+                else:  # canceled on the Zenoh side by someone else
+                    goal_handle.abort()
             else:
                 goal_handle.abort()
             return out
