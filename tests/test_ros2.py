@@ -315,3 +315,50 @@ def test_actions_through_the_bridge(ros: Node, fib_bridge: tuple[Any, Any]) -> N
         assert [len(r.result().result.sequence) for r in results] == [5, 6, 7]
     finally:
         client.destroy()
+
+
+def test_base_and_sensors_through_ros(ros: Node, stack: Any) -> None:
+    """cmd_vel from ROS moves the base; Odometry, Imu and LaserScan arrive with the
+    documented frames."""
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Imu, LaserScan
+
+    got: dict[str, Any] = {}
+
+    def keep(key: str) -> Any:
+        return lambda m: got.__setitem__(key, m)
+
+    subs = [
+        ros.create_subscription(Odometry, "/feedback/odom", keep("odom"), 10),
+        ros.create_subscription(Imu, "/imu/chassis/refined", keep("imu"), qos_profile_sensor_data),
+        ros.create_subscription(
+            LaserScan, "/laser_scan/front", keep("front"), qos_profile_sensor_data
+        ),
+        ros.create_subscription(
+            LaserScan, "/laser_scan/rear", keep("rear"), qos_profile_sensor_data
+        ),
+    ]
+    pub = ros.create_publisher(Twist, "/control/cmd_vel", 10)
+    try:
+        assert spin_until(ros, lambda: len(got) == 4, timeout=30)
+        assert got["odom"].header.frame_id == "odom"
+        assert got["odom"].child_frame_id == "base_footprint"
+        assert got["imu"].header.frame_id == "imu_chassis_link"
+        assert got["front"].header.frame_id == "laser_forward_link"
+        assert got["rear"].header.frame_id == "laser_back_link"
+        x0 = got["odom"].pose.pose.position.x
+        cmd = Twist()
+        cmd.linear.x = 0.3
+
+        def moved() -> bool:
+            pub.publish(cmd)
+            return got["odom"].pose.pose.position.x - x0 > 0.2
+
+        assert spin_until(ros, moved, timeout=30)
+        assert got["odom"].twist.twist.linear.x == pytest.approx(0.3, abs=0.05)
+    finally:
+        for s in subs:
+            ros.destroy_subscription(s)
+        ros.destroy_publisher(pub)
