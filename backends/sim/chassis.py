@@ -19,6 +19,8 @@ from typing import Final
 import mujoco
 import numpy as np
 
+from gateway.control.limits import clip
+
 from .parts import DRIVE_TORQUE, MODULES, STEER_TORQUE, WHEEL_RADIUS
 
 LINEAR_ACCEL: Final = 0.8  # m/s^2
@@ -105,28 +107,26 @@ class SwerveBase:
         if self.mode == "twist":
             target = np.zeros(2) if idle else self.twist_target
             step = np.array([LINEAR_ACCEL, ANGULAR_ACCEL]) * dt
-            self.twist += np.clip(target - self.twist, -step, step)
+            self.twist += clip(target - self.twist, -step, step)
             angles, speeds = module_command(
                 float(self.twist[0]), float(self.twist[1]), self.angle_ref
             )
             self.angle_ref, self.speed_ref = angles, speeds
         else:
             speeds = np.zeros(4) if idle else self.speed_target
-            self.speed_ref += np.clip(
-                speeds - self.speed_ref, -LINEAR_ACCEL * dt, LINEAR_ACCEL * dt
-            )
-            self.angle_ref += np.clip(
+            self.speed_ref += clip(speeds - self.speed_ref, -LINEAR_ACCEL * dt, LINEAR_ACCEL * dt)
+            self.angle_ref += clip(
                 self.angle_target - self.angle_ref, -STEER_RATE * dt, STEER_RATE * dt
             )
             self.twist[:] = body_twist(self.angle_ref, self.speed_ref)[[0, 2]]
         d = self.d
         q, qd = d.qpos[self.steer_q], d.qvel[self.steer_v]
         err = self.angle_ref - q
-        d.ctrl[self.steer_act] = np.clip(60.0 * err - 2.0 * qd, -STEER_TORQUE, STEER_TORQUE)
+        d.ctrl[self.steer_act] = clip(60.0 * err - 2.0 * qd, -STEER_TORQUE, STEER_TORQUE)
         # a wheel drives once its module points the right way (no scrubbing sideways)
-        w_ref = self.speed_ref * np.clip(np.cos(err), 0.0, 1.0) / WHEEL_RADIUS
+        w_ref = self.speed_ref * clip(np.cos(err), 0.0, 1.0) / WHEEL_RADIUS
         w = d.qvel[self.drive_v]
-        d.ctrl[self.drive_act] = np.clip(3.0 * (w_ref - w), -DRIVE_TORQUE, DRIVE_TORQUE)
+        d.ctrl[self.drive_act] = clip(3.0 * (w_ref - w), -DRIVE_TORQUE, DRIVE_TORQUE)
         # odometry, from what the motors report
         angles, wheel = self.measured()
         v = body_twist(angles, wheel * ODOM_SCALE)

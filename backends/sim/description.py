@@ -435,7 +435,7 @@ def mjcf(
         equalities = "  <equality>\n" + "\n".join(eqs) + "\n  </equality>"
     return f"""<mujoco model="robot-gateway humanoid">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{timestep:g}" integrator="implicitfast"/>
+  <option timestep="{timestep:g}" integrator="Euler"/>
   <default>
     <default class="robot">
       <geom contype="1" conaffinity="2" rgba="0.75 0.77 0.8 1" density="0" group="1"/>

@@ -15,6 +15,7 @@ from typing import Final
 import mujoco
 import numpy as np
 
+from gateway.control.limits import clip
 from schemas import HAND_JOINTS, IDLE, RUNNING, STALL, UNKNOWN
 
 from .parts import FINGER_OPEN, GRIPPER_FORCE, GRIPPER_SPEED, HAND, HAND_SPEED
@@ -79,20 +80,20 @@ class Hand:
         d = self.d
         q, qd = d.qpos[self.q], d.qvel[self.v]
         vel = self.mode == 1
-        self.target[vel] = np.clip(
+        self.target[vel] = clip(
             self.target[vel] + self.velocity[vel] * HAND_SPEED * dt, self.lo[vel], self.hi[vel]
         )
         tau = KP_HAND * (self.target - q) - KD_HAND * qd
         cur = self.mode == 2
         tau[cur] = self.current[cur] * self.tmax[cur]
-        self.effort = np.clip(tau, -self.tmax, self.tmax)
+        self.effort = clip(tau, -self.tmax, self.tmax)
         d.ctrl[self.act] = self.effort
 
     def feedback(self) -> tuple[list[float], list[float], list[float], list[int]]:
         d = self.d
         q, qd = d.qpos[self.q], d.qvel[self.v]
         span = self.hi - self.lo
-        pos = np.clip((q - self.lo) / span * 100.0, 0.0, 100.0)
+        pos = clip((q - self.lo) / span * 100.0, 0.0, 100.0)
         err = np.where(self.mode == 2, 0.0, self.target - q)
         state = _state(self.effort, self.tmax, qd, err, 0.05, 0.05)
         return (

@@ -67,6 +67,7 @@ INIT_S: Final = 0.05  # motors reach OP this long after start
 DEFAULT_STIFFNESS: Final = np.array([150, 150, 100, 100, 30, 30, 30] * 2, float)
 DEFAULT_DAMPING: Final = np.array([10, 10, 8, 8, 2, 2, 2] * 2, float)
 DRAG_DAMPING: Final = 2.0  # Nm s/rad
+THERMAL_EVERY: Final = 10  # cycles between thermal model updates
 
 
 @dataclass(frozen=True)
@@ -145,6 +146,7 @@ class Controller:
         self._kp, self._kd = 2500.0, 100.0  # computed torque: omega_n = 50 rad/s, zeta = 1
         self._tau = np.zeros(N)
         self._acc = np.zeros(N)
+        self._thermal_k = 0
         self._enabled = True
         self._cart_ref: dict[str, Any] = {}
         # online tracker for joint_position, streams, holding and stopping
@@ -728,7 +730,7 @@ class Controller:
         elif self.mode == "cart_impedance":
             self._cartesian(q, qd, g, M)
         lim = self.limits.effort
-        np.clip(tau, -lim, lim, out=tau)
+        np.minimum(np.maximum(tau, -lim, out=tau), lim, out=tau)
 
         # --- safety (position control only: in the compliant modes pushing is the point)
         if self.status not in ("Error", "Init"):
@@ -784,7 +786,10 @@ class Controller:
             self._fault(f"velocity error {verr[j]:.3f} rad/s on {JOINT_NAMES[j]}", j, 10)
 
     def _finish_cycle(self) -> None:
-        self.thermal.update(self._tau, self.dt)
+        self._thermal_k += 1
+        if self._thermal_k == THERMAL_EVERY:  # temperatures change slowly: 100 Hz will do
+            self._thermal_k = 0
+            self.thermal.update(self._tau, THERMAL_EVERY * self.dt)
         if self.status != "Error" and self.status != "Init":
             busy = self.active is not None or self._tracking or bool(self.queue)
             self.status = "Running" if busy else "Idle"

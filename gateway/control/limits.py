@@ -57,3 +57,9 @@ class Limits:
 
 def safety_factor(safe_level: float) -> float:
     return min(1.0, 1.25 - 0.5 * safe_level)
+
+
+def clip(x: np.ndarray | float, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
+    """np.clip without its Python wrapper, which costs more than the work on the small
+    arrays of the 1 kHz loop."""
+    return np.minimum(np.maximum(x, lo), hi)
