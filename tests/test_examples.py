@@ -92,3 +92,12 @@ def test_readme_sdk_snippet(sim_process: GatewayProcess) -> None:
     )
     assert out.returncode == 0, out.stderr
     assert "success=True" in out.stdout
+
+
+def test_base(sim_process: GatewayProcess) -> None:
+    out = run("base.py", sim_process.locator)
+    assert "left hand: index 8" in out
+    assert "front lidar: wall 4.6" in out and "frame laser_forward_link" in out
+    assert "IMU at rest: 9.8" in out
+    assert "frame odom -> base_footprint" in out
+    assert "the watchdog stopped the base" in out
