@@ -12,7 +12,8 @@ import numpy as np
 
 from backends.sim import SimBackend
 from backends.sim.description import HOME
-from gateway.client import Robot
+from gateway.client import Robot, connect
+from gateway.server import Gateway
 from schemas import JOINT_NAMES
 
 HOME_Q = np.array([HOME[n] for n in JOINT_NAMES])
@@ -79,3 +80,19 @@ def move(
 
 def prop(robot: Robot, name: str, value: str = "") -> Any:
     return robot.call("/control/set_property", {"property_type": name, "value": value})
+
+
+def sim_gateway(state_dir: Any, **backend: Any) -> Iterator[tuple[SimBackend, Robot]]:
+    """A gateway on a SimBackend on a free loopback port, and a client of it."""
+    from pathlib import Path
+
+    from .conftest import free_port, locator
+
+    port = free_port()
+    b = SimBackend(**backend)
+    gw = Gateway(b, listen=[locator(port)], state_dir=Path(state_dir))
+    try:
+        with connect(locator(port), timeout=20) as robot:
+            yield b, robot
+    finally:
+        gw.close()

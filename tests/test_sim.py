@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -13,26 +12,18 @@ import pytest
 import schemas as S
 from backends.sim import SimBackend
 from backends.sim.backend import limits_from_description
-from gateway.client import Robot, ServiceError, connect
+from gateway.client import Robot, ServiceError
 from gateway.control.kinematics import ARM_IDX, pose_to_se3
-from gateway.server import Gateway
 
-from .conftest import free_port, locator, wait_until
-from .sim_helpers import HOME_Q, move, prop, recording, sim_until, sim_wait
+from .conftest import wait_until
+from .sim_helpers import HOME_Q, move, prop, recording, sim_gateway, sim_until, sim_wait
 
 LIMITS = limits_from_description()
 
 
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SimBackend, Robot]]:
-    port = free_port()
-    backend = SimBackend(speed=0)
-    gw = Gateway(backend, listen=[locator(port)], state_dir=Path(tmp_path_factory.mktemp("sim")))
-    try:
-        with connect(locator(port), timeout=20) as robot:
-            yield backend, robot
-    finally:
-        gw.close()
+    yield from sim_gateway(tmp_path_factory.mktemp("sim"), speed=0)
 
 
 @pytest.fixture

@@ -5,31 +5,21 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from backends.sim import SimBackend
-from gateway.client import Robot, connect
+from gateway.client import Robot
 from gateway.control.kinematics import ARM_IDX
-from gateway.server import Gateway
 
-from .conftest import free_port, locator
-from .sim_helpers import HOME_Q, move, recording, sim_wait
+from .sim_helpers import HOME_Q, move, recording, sim_gateway, sim_wait
 
 
 @pytest.fixture(scope="module")
 def realtime(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SimBackend, Robot]]:
     """A robot paced at real time, so a client streams at true rates."""
-    port = free_port()
-    backend = SimBackend(speed=1.0)
-    gw = Gateway(backend, listen=[locator(port)], state_dir=Path(tmp_path_factory.mktemp("rt")))
-    try:
-        with connect(locator(port), timeout=20) as robot:
-            yield backend, robot
-    finally:
-        gw.close()
+    yield from sim_gateway(tmp_path_factory.mktemp("realtime"), speed=1.0)
 
 
 @pytest.mark.parametrize("rate", [100, 500])

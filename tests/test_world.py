@@ -14,22 +14,14 @@ import schemas as S
 from backends.sim import SimBackend
 from backends.sim.chassis import WATCHDOG_S
 from backends.sim.world import GRASP_BOX
-from gateway.client import Robot, connect
-from gateway.server import Gateway
+from gateway.client import Robot
 
-from .conftest import free_port, locator, wait_until
-from .sim_helpers import HOME_Q, move, prop, sim_until, sim_wait
+from .conftest import wait_until
+from .sim_helpers import HOME_Q, move, prop, sim_gateway, sim_until, sim_wait
 
 
 def _sim(tmp: Path, **kw: Any) -> Iterator[tuple[SimBackend, Robot]]:
-    port = free_port()
-    backend = SimBackend(speed=0, **kw)
-    gw = Gateway(backend, listen=[locator(port)], state_dir=tmp)
-    try:
-        with connect(locator(port), timeout=20) as robot:
-            yield backend, robot
-    finally:
-        gw.close()
+    yield from sim_gateway(tmp, speed=0, **kw)
 
 
 @pytest.fixture(scope="module")

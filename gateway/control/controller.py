@@ -259,21 +259,24 @@ class Controller:
 
     # --- commands (any thread) -----------------------------------------------------------
 
+    def _check_targets(self, idx: np.ndarray, values: np.ndarray) -> None:
+        """Joint targets within each joint's own range (narrower than [-pi, pi])."""
+        lim = self.limits
+        for k, j in enumerate(idx):
+            if not lim.lower[j] <= values[k] <= lim.upper[j]:
+                raise CommandError(
+                    f"position[{k}]",
+                    f"{values[k]:.4f} rad is beyond {JOINT_NAMES[j]}'s limits "
+                    f"[{lim.lower[j]:.3f}, {lim.upper[j]:.3f}] rad",
+                    "out_of_range",
+                )
+
     def command_joints(self, names: list[str], positions: list[float]) -> None:
         """/control/joint_position: track targets for the named joints."""
         self._check_ready("joint_position")
         idx = np.array([JOINT_INDEX[n] for n in names])
         target = np.asarray(positions, dtype=float)
-        lim = self.limits
-        for k, j in enumerate(idx):
-            if not lim.lower[j] <= target[k] <= lim.upper[j]:
-                raise CommandError(
-                    f"position[{k}]",
-                    f"{target[k]:.4f} rad is beyond "
-                    f"{JOINT_NAMES[j]}'s limits [{lim.lower[j]:.3f}, "
-                    f"{lim.upper[j]:.3f}] rad",
-                    "out_of_range",
-                )
+        self._check_targets(idx, target)
         with self.lock:
             busy = self.active is not None or bool(self.queue)
             if busy:
@@ -323,16 +326,7 @@ class Controller:
                 targets[side] = pose_to_se3(x[7 * k : 7 * k + 7])
             self._inbox.append(("frame", s, targets, finished))
         else:
-            lim = self.limits
-            for k, j in enumerate(s.idx):
-                if not lim.lower[j] <= x[k] <= lim.upper[j]:
-                    raise CommandError(
-                        f"position[{k}]",
-                        f"{x[k]:.4f} rad is beyond "
-                        f"{JOINT_NAMES[j]}'s limits [{lim.lower[j]:.3f}, "
-                        f"{lim.upper[j]:.3f}] rad",
-                        "out_of_range",
-                    )
+            self._check_targets(s.idx, x)
             self._inbox.append(("frame", s, x, finished))
 
     def reserve(self, motion: bool = True) -> Ticket:
