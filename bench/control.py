@@ -69,6 +69,7 @@ def loop_cost(seconds: float) -> None:
         out[2] -= 0.06
         out[9] -= 0.06
         b.cycle_times = []
+        b.control_times = []
         wall0, sim0 = time.perf_counter(), b.robot.time
         while time.perf_counter() - wall0 < seconds:
             for target in (out, home):
@@ -78,9 +79,15 @@ def loop_cost(seconds: float) -> None:
                 m.done.wait(60)
                 assert m.success, m.message
         rtf = (b.robot.time - sim0) / (time.perf_counter() - wall0)
-        ct = b.cycle_times
-        b.cycle_times = None
-        print(f"- loop cost per cycle, both arms in MoveLine: {us(ct)} over {len(ct)} cycles")
+        ct, cc = b.cycle_times, b.control_times
+        b.cycle_times = b.control_times = None
+        print(
+            f"- control loop per cycle (read, controller, write), both arms in MoveLine: {us(cc)}"
+        )
+        print(
+            f"- whole simulator cycle (the above, hands and base servos, physics step, "
+            f"publications), both arms in MoveLine: {us(ct)} over {len(ct)} cycles"
+        )
         print(
             f"- headless real-time factor (speed=0, no cameras): idle {idle_rtf:.1f}x, "
             f"both arms in MoveLine {rtf:.1f}x"

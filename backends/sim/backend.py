@@ -138,6 +138,9 @@ class SimBackend(Backend):
         self._thread: threading.Thread | None = None
         self._cycle = 0
         self.cycle_times: list[float] | None = None  # set to [] to record loop costs
+        #: set to [] to record the control loop proper: read, controller, write (what
+        #: runs on a real robot; the rest of a cycle is the simulator's physics)
+        self.control_times: list[float] | None = None
         self.state = State()
         self._state_lock = threading.Lock()
         self._hooks: list[Any] = []  # called each cycle in the loop (tests, viewer)
@@ -178,6 +181,8 @@ class SimBackend(Backend):
                 t, q, qd, wrench = robot.read()
                 tau, enabled = ctl.update(t, q, qd)
                 robot.write(tau, enabled)
+                if self.control_times is not None:
+                    self.control_times.append(time.perf_counter() - c0)
                 if k0 % 2 == 0:  # hands, grippers and wheels are servoed at 500 Hz
                     self.periphery.update(t, 2 * robot.dt)
                 for fn in self._hooks:
