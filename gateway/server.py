@@ -91,7 +91,6 @@ class Gateway:
         self._publishers: dict[str, Any] = {}
         self._served_as: dict[str, str] = {}
         self._closed = threading.Event()
-        self._started = False
         for e in ENDPOINTS:
             self.owner[e.name] = next((p for p in self.providers if e.name in p.provides), None)
         self._declare()
@@ -195,7 +194,6 @@ class Gateway:
     def _start_providers(self) -> None:
         for p in self.providers:
             p.start(self)
-        self._started = True
 
     # --- info -----------------------------------------------------------------------
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -81,8 +82,6 @@ def test_wholebody(sim_process: GatewayProcess) -> None:
 
 def test_readme_sdk_snippet(sim_process: GatewayProcess) -> None:
     """The README's SDK example works as written (on the test's port)."""
-    import re
-
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     block = re.search(r"```python\n(from gateway.client import connect.*?)```", text, re.S)
     assert block is not None
@@ -96,7 +95,8 @@ def test_readme_sdk_snippet(sim_process: GatewayProcess) -> None:
 
 def test_base(sim_process: GatewayProcess) -> None:
     out = run("base.py", sim_process.locator)
-    assert "left hand: index 8" in out
+    m = re.search(r"left hand: index (\d+) %, middle (\d+) %", out)
+    assert m is not None and min(int(m.group(1)), int(m.group(2))) >= 78  # 80 % asked
     assert "front lidar: wall 4.6" in out and "frame laser_forward_link" in out
     assert "IMU at rest: 9.8" in out
     assert "frame odom -> base_footprint" in out

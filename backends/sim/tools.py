@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from gateway.control.limits import clip
-from schemas import HAND_JOINTS, IDLE, RUNNING, STALL, UNKNOWN
+from schemas import HAND_JOINTS, IDLE, RUNNING, STALL
 
 from .parts import FINGER_OPEN, GRIPPER_FORCE, GRIPPER_SPEED, HAND, HAND_SPEED
 
@@ -144,6 +144,3 @@ class Gripper:
             push=0.33,
         )
         return [pos], state
-
-
-NOT_FITTED: Final = UNKNOWN

@@ -144,9 +144,6 @@ class Kinematics:
     def tool_se3(self, side: str) -> pin.SE3:
         return self.data.oMf[self._tool[side]]
 
-    def flange_se3(self, side: str) -> pin.SE3:
-        return self.data.oMf[self._ft[side]]
-
     def ee_pose(self, q: np.ndarray) -> list[float]:
         """Both tool poses, left then right (14 values)."""
         self.forward(q)

@@ -136,12 +136,6 @@ class Codec:
         except msgspec.DecodeError as e:
             raise PayloadError("malformed", f"payload is not valid {fmt}: {e}") from e
 
-    def decode_raw(self, raw: msgspec.Raw, type_: type[T], fmt: Format) -> T:
-        return self.decode(bytes(raw), type_, fmt)
-
-    def to_builtins(self, obj: object) -> Any:
-        return msgspec.to_builtins(obj)
-
 
 #: One shared codec: its decoders are thread-safe and worth reusing.
 CODEC: Final = Codec()

@@ -358,9 +358,6 @@ class Node:
     def declare_token(self, key: str) -> zenoh.LivelinessToken:
         return self._keep(self.session.liveliness().declare_token(key))
 
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
-        return self._pool.submit(fn, *args)
-
     def close(self) -> None:
         if self._closed:
             return
