@@ -76,11 +76,15 @@ with zenoh.open(conf()) as s:
         ),
     )
     res = q(s, act + "get_result", {"goal_id": gid}, timeout=30)
-    # the last feedback and the result travel apart: give the feedback a moment
+    # the last feedback and status travel apart from the result: give them a moment
+
+    def seen_end() -> bool:
+        fb = any(f["goal_id"] == gid and f["feedback"]["progress"] == 100.0 for f in feedback)
+        st = any(s["goal_id"] == gid and s["status"] == 4 for a in status for s in a["status_list"])
+        return fb and st
+
     t = time.monotonic()
-    while time.monotonic() - t < 5 and not any(
-        f["goal_id"] == gid and f["feedback"]["progress"] == 100.0 for f in feedback
-    ):
+    while time.monotonic() - t < 5 and not seen_end():
         time.sleep(0.01)
     mine = [f for f in feedback if f["goal_id"] == gid]
     out(
