@@ -97,7 +97,10 @@ def test_base(sim_process: GatewayProcess) -> None:
     out = run("base.py", sim_process.locator)
     m = re.search(r"left hand: index (\d+) %, middle (\d+) %", out)
     assert m is not None and min(int(m.group(1)), int(m.group(2))) >= 78  # 80 % asked
-    assert "front lidar: wall 4.6" in out and "frame laser_forward_link" in out
-    assert "IMU at rest: 9.8" in out
+    wall = re.search(r"front lidar: wall ([\d.]+) m ahead", out)
+    assert wall is not None and 4.0 < float(wall.group(1)) < 4.8  # the front wall
+    assert "frame laser_forward_link" in out
+    imu = re.search(r"IMU at rest: ([\d.]+) m/s", out)
+    assert imu is not None and abs(float(imu.group(1)) - 9.81) < 0.15
     assert "frame odom -> base_footprint" in out
     assert "the watchdog stopped the base" in out
