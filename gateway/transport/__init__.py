@@ -1,8 +1,10 @@
 """The wire contract (WIRE.md) on Zenoh: codec, keys, topics, services, actions."""
 
-from .actions import ActionClient, ActionServer, ClientGoal, GoalRejected, ServerGoal
+from .action_client import ActionClient, ClientGoal
+from .action_server import ActionServer, ServerGoal
 from .codec import CODEC, JSON, MSGPACK, Codec, Format, PayloadError, format_of
 from .config import DEFAULT_ENDPOINT, make_config, open_session
+from .errors import GoalRejected
 from .keys import action_key, gateway_key, key_of
 from .node import QOS, Node, Publisher, ServiceError
 
