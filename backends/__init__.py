@@ -2,7 +2,7 @@
 
 from collections.abc import Callable
 
-from .base import Backend, GoalHandle, Hub, NullBackend, Provider, Unavailable
+from gateway.provider import Backend, GoalHandle, Hub, NullBackend, Provider, Unavailable
 
 
 def _sim(**kw: object) -> Backend:

@@ -22,7 +22,6 @@ from typing import Any
 import msgspec
 
 import gateway
-from backends.base import Backend, Provider, Unavailable
 from schemas import (
     ACTIONS,
     CONTRACT_VERSION,
@@ -39,6 +38,7 @@ from schemas import (
 )
 from schemas.catalog import Profile
 
+from .provider import Backend, Provider, Unavailable
 from .supervisor import Supervisor
 from .transport import ActionServer, Format, GoalRejected, Node, PayloadError, ServiceError
 from .transport.config import Mode

@@ -29,7 +29,6 @@ from typing import Any, Final
 
 import msgspec
 
-from backends.base import GoalHandle, Hub, Provider
 from schemas import (
     SYSTEM_MODES,
     ChangeSystemMode_Feedback,
@@ -37,6 +36,8 @@ from schemas import (
     SystemMode,
     SystemStatus,
 )
+
+from .provider import GoalHandle, Hub, Provider
 
 log = logging.getLogger("robot_gateway.supervisor")
 

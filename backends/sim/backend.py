@@ -20,10 +20,10 @@ from typing import Any, Literal
 import msgspec
 import numpy as np
 
-from backends.base import Backend, GoalHandle, Hub
 from gateway.control.controller import Controller, State
 from gateway.control.kinematics import Kinematics
 from gateway.control.limits import Limits
+from gateway.provider import Backend, GoalHandle, Hub
 from schemas import (
     JOINT_NAMES,
     Header,
@@ -196,7 +196,7 @@ class SimBackend(Backend):
                 if k % self._state_every == 0:
                     self._publish_state(ctl.take_snapshot(t, q, qd, wrench))
                 if k % self._clock_every == 0:
-                    self.hub.publish_clock(Time.from_seconds(t))  # type: ignore[attr-defined]
+                    self.hub.publish_clock(Time.from_seconds(t))
                 if self.cycle_times is not None:
                     self.cycle_times.append(time.perf_counter() - c0)
                 if self.speed > 0:  # every cycle: a command waits for at most one

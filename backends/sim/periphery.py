@@ -15,7 +15,7 @@ from typing import Any, Final
 import mujoco
 import numpy as np
 
-from backends.base import Hub
+from gateway.provider import Hub
 from schemas import (
     GRIPPER_JOINTS,
     HAND_JOINTS,

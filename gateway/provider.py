@@ -1,0 +1,124 @@
+"""The provider port: the narrow interface between the gateway and what it drives.
+
+It lives in the gateway (the gateway serves it), and backends import it: the
+dependency points one way, ``backends -> gateway``, never back.
+
+A :class:`Provider` implements some endpoints of the catalog, by their plain ROS name
+(the gateway maps sim twins and namespaces): it receives commands, answers services,
+executes action goals and publishes through the :class:`Hub` it is given. A
+:class:`Backend` is the provider that owns the robot (the MuJoCo simulation, or the
+hardware) and the clock. The gateway never talks to Zenoh on a provider's behalf in any
+other way, so a hardware backend plugs in beside the simulator unchanged.
+
+>>> class Echo(Provider):
+...     provides = frozenset({"/mapping_node/set_map_name"})
+...     def call(self, name, request):
+...         return SetMapName_Response(success=True, message=request.map_name)
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal, Protocol
+
+import msgspec
+
+from schemas import CommandError, Time
+
+
+class Unavailable(CommandError):
+    """The endpoint exists in the interface but this provider cannot serve it now."""
+
+    def __init__(self, rule: str) -> None:
+        super().__init__("", rule, "unavailable")
+
+
+class Hub(Protocol):
+    """What a provider may do with the gateway: publish, report, read the clock."""
+
+    def publish(self, name: str, msg: msgspec.Struct) -> None:
+        """Publish ``msg`` on the catalog topic ``name`` (plain ROS name)."""
+
+    def report(
+        self, name: str, code: str, message: str, field: str = "", level: str = "error"
+    ) -> None:
+        """Record an event on ``_gateway/events`` about endpoint ``name``."""
+
+    def now(self) -> Time:
+        """The backend clock."""
+
+    def publish_clock(self, t: Time) -> None:
+        """Publish simulation time on ``/clock`` (a backend whose ``clock`` is ``"sim"``
+        calls it as its time advances; a no-op under a wall clock)."""
+
+
+class GoalHandle(Protocol):
+    goal_id: str
+    goal: Any
+
+    @property
+    def cancel_requested(self) -> bool: ...
+
+    def wait_cancel(self, timeout: float) -> bool: ...
+
+    def publish_feedback(self, feedback: msgspec.Struct) -> None: ...
+
+    def canceled(self, result: msgspec.Struct) -> msgspec.Struct: ...
+
+    def abort(self, result: msgspec.Struct) -> msgspec.Struct: ...
+
+
+class Provider:
+    """Implements the endpoints named in ``provides`` (plain ROS names).
+
+    ``on_command`` gets decoded, checked topic commands; ``call`` answers a service
+    request with its response; ``accept`` may refuse a goal before it is accepted
+    (raise CommandError); ``execute`` runs an accepted goal and returns its result, or
+    ends it with ``goal.canceled(result)`` / ``goal.abort(result)``. Raise
+    :class:`CommandError` for input the provider refuses: the gateway turns it into a
+    ``reply_err``, a rejected goal or an event that names the field and the rule.
+    """
+
+    provides: frozenset[str] = frozenset()
+
+    def start(self, hub: Hub) -> None:
+        self.hub = hub
+
+    def stop(self) -> None:
+        pass
+
+    def on_command(self, name: str, msg: Any) -> None:
+        raise Unavailable(f"{name} is not implemented by {type(self).__name__}")
+
+    def call(self, name: str, request: Any) -> msgspec.Struct:
+        raise Unavailable(f"{name} is not implemented by {type(self).__name__}")
+
+    def accept(self, name: str, goal: Any) -> None:
+        pass
+
+    def execute(self, name: str, goal: GoalHandle) -> msgspec.Struct | None:
+        raise Unavailable(f"{name} is not implemented by {type(self).__name__}")
+
+
+class Backend(Provider):
+    """The provider that owns the robot and the clock.
+
+    ``clock`` is ``"sim"`` (stamps are simulation time, the gateway publishes ``clock``)
+    or ``"wall"``.
+    """
+
+    name: str = "backend"
+    clock: Literal["sim", "wall"] = "wall"
+
+    def now(self) -> Time:
+        return Time.now()
+
+
+class NullBackend(Backend):
+    """No robot: every robot endpoint answers that it is unavailable, with its name.
+
+    The gateway, its supervisor, its info and events work as usual, which is what tests
+    of the transport and clients without a robot need.
+    """
+
+    name = "none"
+    clock: Literal["sim", "wall"] = "wall"
