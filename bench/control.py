@@ -28,9 +28,9 @@ import numpy as np
 import pinocchio as pin
 
 from backends.sim import SimBackend
-from backends.sim.description import HOME
 from bench.common import machine
 from gateway.client import connect
+from gateway.robot import HOME
 from gateway.server import Gateway
 from schemas import JOINT_NAMES, MoveRobot_Goal
 

@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 
 from backends.sim import SimBackend
-from backends.sim.description import HOME
 from gateway.client import Robot, connect
+from gateway.robot import HOME
 from gateway.server import Gateway
 from schemas import JOINT_NAMES
 

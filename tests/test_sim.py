@@ -11,9 +11,9 @@ import pytest
 
 import schemas as S
 from backends.sim import SimBackend
-from backends.sim.backend import limits_from_description
 from gateway.client import Robot, ServiceError
 from gateway.control.kinematics import ARM_IDX, pose_to_se3
+from gateway.robot import limits_from_description
 
 from .conftest import wait_until
 from .sim_helpers import HOME_Q, move, prop, recording, sim_gateway, sim_until, sim_wait

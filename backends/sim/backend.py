@@ -22,8 +22,9 @@ import numpy as np
 
 from gateway.control.controller import Controller, State
 from gateway.control.kinematics import Kinematics
-from gateway.control.limits import Limits
 from gateway.provider import Backend, GoalHandle, Hub
+from gateway.robot import HOME, limits_from_description, mjcf
+from gateway.robot.parts import Tool
 from schemas import (
     JOINT_NAMES,
     Header,
@@ -36,8 +37,6 @@ from schemas import (
 )
 
 from . import world
-from .description import BY_JOINT, HOME, mjcf
-from .parts import Tool
 from .periphery import PROVIDES as PERIPHERY
 from .periphery import Periphery
 from .robot import MujocoRobot
@@ -76,20 +75,6 @@ def parse_end_effector(spec: str) -> tuple[Tool, Tool]:
             )
         out[side.strip()] = tool.strip()  # type: ignore[assignment]
     return (out.get("left", "hand"), out.get("right", "hand"))
-
-
-def limits_from_description() -> Limits:
-    links = [BY_JOINT[n] for n in JOINT_NAMES]
-    vel = np.array([lk.velocity for lk in links])
-    acc = np.array([lk.acceleration or 3.0 * lk.velocity for lk in links])
-    return Limits(
-        lower=np.array([lk.range[0] for lk in links]),
-        upper=np.array([lk.range[1] for lk in links]),
-        velocity=vel,
-        acceleration=acc,
-        jerk=acc * 50.0,
-        effort=np.array([lk.effort for lk in links]),
-    )
 
 
 class SimBackend(Backend):

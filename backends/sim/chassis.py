@@ -20,8 +20,7 @@ import mujoco
 import numpy as np
 
 from gateway.control.limits import clip
-
-from .parts import DRIVE_TORQUE, MODULES, STEER_TORQUE, WHEEL_RADIUS
+from gateway.robot.parts import DRIVE_TORQUE, MODULES, STEER_TORQUE, WHEEL_RADIUS
 
 LINEAR_ACCEL: Final = 0.8  # m/s^2
 ANGULAR_ACCEL: Final = 1.5  # rad/s^2

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from gateway.provider import Hub
+from gateway.robot.parts import Tool
 from schemas import (
     GRIPPER_JOINTS,
     HAND_JOINTS,
@@ -41,7 +42,6 @@ from schemas import (
 
 from . import sensors
 from .chassis import SwerveBase
-from .parts import Tool
 from .tools import Gripper, Hand
 
 SIDES: Final = ("left", "right")

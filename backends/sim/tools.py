@@ -16,9 +16,8 @@ import mujoco
 import numpy as np
 
 from gateway.control.limits import clip
+from gateway.robot.parts import FINGER_OPEN, GRIPPER_FORCE, GRIPPER_SPEED, HAND, HAND_SPEED
 from schemas import HAND_JOINTS, IDLE, RUNNING, STALL
-
-from .parts import FINGER_OPEN, GRIPPER_FORCE, GRIPPER_SPEED, HAND, HAND_SPEED
 
 KP_HAND: Final = 3.0  # Nm/rad
 KD_HAND: Final = 0.05
