@@ -21,12 +21,24 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
-from typing import TypeVar
+from typing import Annotated, Final, TypeVar
 
 import msgspec
 
 PI = math.pi
 QUAT_TOLERANCE = 1e-3
+
+# Integer fields carry the range of their ROS type, so a client cannot send 2**64 or a
+# 4,000-digit number where the robot expects an int32; msgspec checks it while decoding.
+INT32_MIN: Final = -(2**31)
+INT32_MAX: Final = 2**31 - 1
+Int32 = Annotated[int, msgspec.Meta(ge=INT32_MIN, le=INT32_MAX)]
+UInt8 = Annotated[int, msgspec.Meta(ge=0, le=2**8 - 1)]
+UInt32 = Annotated[int, msgspec.Meta(ge=0, le=2**32 - 1)]
+# A uint64 up to 2**63 - 1: msgspec's bounds must fit an int64, and no id gets near it.
+UInt64 = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]
+#: ``builtin_interfaces/Time.nanosec``: a uint32 below one second.
+Nanosec = Annotated[int, msgspec.Meta(ge=0, lt=1_000_000_000)]
 
 
 class CommandError(ValueError):

@@ -10,6 +10,7 @@ from ._base import (
     CommandError,
     Lenient,
     Strict,
+    UInt8,
     check_enum,
     check_names,
     check_one_per_name,
@@ -55,7 +56,7 @@ class HandCommand(Strict):
 
     header: Header = msgspec.field(default_factory=Header)
     name: list[str] = msgspec.field(default_factory=list)
-    mode: int = 0
+    mode: UInt8 = 0
     value: list[float] = msgspec.field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -88,7 +89,7 @@ class GripperCommand(Strict):
     header: Header = msgspec.field(default_factory=Header)
     name: list[str] = msgspec.field(default_factory=lambda: list(GRIPPER_JOINTS))
     position: list[float] = msgspec.field(default_factory=list)
-    state: list[int] = msgspec.field(default_factory=list)
+    state: list[UInt8] = msgspec.field(default_factory=list)
 
     def __post_init__(self) -> None:
         for i, n in enumerate(self.name):

@@ -9,15 +9,16 @@ import time as _time
 
 import msgspec
 
-from ._base import Lenient, Strict, message, service
+from ._base import Int32, Lenient, Nanosec, Strict, message, service
 
 
 @message("builtin_interfaces/msg/Time")
 class Time(Strict):
-    """A point in time: seconds and nanoseconds (nanosec in [0, 1e9))."""
+    """A point in time: ``sec`` an int32 (negative values included, as in ROS) and
+    ``nanosec`` in [0, 1e9)."""
 
-    sec: int = 0
-    nanosec: int = 0
+    sec: Int32 = 0
+    nanosec: Nanosec = 0
 
     @classmethod
     def from_seconds(cls, t: float) -> Time:

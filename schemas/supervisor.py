@@ -6,7 +6,7 @@ from typing import Final
 
 import msgspec
 
-from ._base import CommandError, Lenient, Strict, action, check_enum, message
+from ._base import CommandError, Lenient, Strict, UInt8, action, check_enum, message
 
 SYSTEM_MODES: Final = {
     0: "UNDEFINED",
@@ -25,7 +25,7 @@ class SystemMode(Strict):
     """``mode`` 0 UNDEFINED, 1 AUTONOMOUS, 2 TELEOPERATION, 3 MAPPING, 4 ACT, 99 STANDBY
     (all services stopped) and its ``mode_name``."""
 
-    mode: int = 0
+    mode: UInt8 = 0
     mode_name: str = ""
 
     @classmethod

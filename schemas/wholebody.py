@@ -12,6 +12,7 @@ from ._base import (
     CommandError,
     Lenient,
     Strict,
+    UInt64,
     action,
     check_enum,
     check_finite,
@@ -318,7 +319,7 @@ class StreamingCommand(Strict):
     ``streaming_finished`` ends the stream with this frame. Whether the length fits the
     open stream is checked by the controller, which knows the stream."""
 
-    request_id: int = 0
+    request_id: UInt64 = 0
     streaming_finished: bool = False
     position: list[float] = msgspec.field(default_factory=list)
 

@@ -31,7 +31,12 @@ def from_info(info: Any) -> st.SearchStrategy[Any]:
     if isinstance(info, mi.BoolType):
         return st.booleans()
     if isinstance(info, mi.IntType):
-        return st.integers(0, 2**31 - 1)
+        # The field's own range where it has one (an int32 stamp may be negative).
+        lo = info.ge if info.ge is not None else 0
+        hi = info.le if info.le is not None else 2**31 - 1
+        if info.lt is not None:
+            hi = info.lt - 1
+        return st.integers(lo, hi)
     if isinstance(info, mi.StrType):
         return st.text(max_size=12)
     if isinstance(info, mi.BytesType):
@@ -144,7 +149,7 @@ COMMAND_STRATEGIES: dict[type, st.SearchStrategy[Any]] = {
         lambda rid, fin, n, xs: S.StreamingCommand(
             request_id=rid, streaming_finished=fin, position=xs[:n]
         ),
-        st.integers(1, 2**63),
+        st.integers(1, 2**63 - 1),
         st.booleans(),
         st.sampled_from(S.STREAM_LENGTHS),
         st.lists(finite, min_size=20, max_size=20),
