@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 
 from backends import NullBackend
+from cli import exitcodes
+from gateway.client import Robot
 from gateway.server import Gateway
 from gateway.supervisor import Supervisor
 
@@ -55,13 +57,15 @@ def test_list_table() -> None:
 
 def test_info_call_and_errors(gateway: Gateway, port: int) -> None:
     ep = ["--connect", locator(port)]
-    info = json.loads(rgw("info", *ep).stdout)
+    info = json.loads(rgw("info", "--json", *ep).stdout)
     assert info["backend"] == "none" and len(info["endpoints"]) == 58
+    table = rgw("info", *ep).stdout
+    assert "/control/move_robot" in table and "58 endpoints" in table
     bad = rgw("call", "/mapping_node/set_map_name", '{"map_name": "no/slash"}', *ep)
-    assert bad.returncode != 0 and "map_name" in bad.stderr
+    assert bad.returncode == exitcodes.USAGE and "map_name" in bad.stderr
     err = rgw("call", "/map_manager/get_map_list", *ep)
-    assert err.returncode == 1
-    assert json.loads(err.stderr.strip().splitlines()[-1])["code"] == "unavailable"
+    assert err.returncode == exitcodes.UNAVAILABLE
+    assert json.loads(err.stdout.strip().splitlines()[-1])["error"]["code"] == "unavailable"
 
 
 def test_action_prints_feedback_and_result(gateway: Gateway, port: int) -> None:
@@ -76,7 +80,7 @@ def test_action_prints_feedback_and_result(gateway: Gateway, port: int) -> None:
     lines = out.stdout.splitlines()
     assert lines[0].startswith("goal accepted: ")
     assert any(line.startswith("feedback: ") and "starting localization" in line for line in lines)
-    assert "status: SUCCEEDED" in lines
+    assert any(line.startswith("status: SUCCEEDED") for line in lines)
     assert '"success": true' in out.stdout
     rej = rgw(
         "action",
@@ -85,7 +89,7 @@ def test_action_prints_feedback_and_result(gateway: Gateway, port: int) -> None:
         "--connect",
         locator(port),
     )
-    assert rej.returncode == 1 and "target_mode.mode: 7 is not one of" in rej.stderr
+    assert rej.returncode == exitcodes.USAGE and "target_mode.mode: 7 is not one of" in rej.stderr
 
 
 def test_action_ctrl_c_cancels(tmp_path: Path) -> None:
@@ -121,10 +125,10 @@ def _ctrl_c(port: int) -> None:
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=30)
     assert "canceling" in err and "status: CANCELED" in out
-    assert proc.returncode == 1
+    assert proc.returncode == exitcodes.CANCELED
 
 
-def test_pub_checks_and_echo(gateway: Gateway, port: int) -> None:
+def test_pub_checks_and_echo(gateway: Gateway, port: int, robot: Robot) -> None:
     ep = ["--connect", locator(port)]
     bad = rgw("pub", "/control/cmd_vel", '{"linear": {"x": 4}}', *ep)
     assert bad.returncode != 0 and "linear.x" in bad.stderr
@@ -139,13 +143,14 @@ def test_pub_checks_and_echo(gateway: Gateway, port: int) -> None:
         deadline = time.monotonic() + 30
         while echo.poll() is None and time.monotonic() < deadline:
             # a valid command the null backend cannot serve: an event each time
-            rgw("pub", "/control/omni_chassis", '{"position": [0,0,0,0], "speed": [0,0,0,0]}', *ep)
+            robot.publish("/control/omni_chassis", {"position": [0] * 4, "speed": [0] * 4})
+            time.sleep(0.2)
         out, _ = echo.communicate(timeout=10)
     finally:
         if echo.poll() is None:
             echo.kill()
             echo.wait()
-    ev = json.loads(out.split("---")[0])
+    ev = json.loads(out.splitlines()[0])  # piped: one JSON object a line
     assert ev["source"] == "/control/omni_chassis" and ev["code"] == "unavailable"
 
 
@@ -192,3 +197,12 @@ def test_schema() -> None:
         "effort",
     }
     assert rgw("schema", "nope/msg/Nothing").returncode != 0
+
+
+def test_help_lists_every_exit_status_and_version() -> None:
+    out = rgw("--help").stdout
+    for code, meaning in exitcodes.MEANINGS.items():
+        assert f"  {code}  {meaning}" in out
+    assert len(set(exitcodes.MEANINGS)) == len(exitcodes.MEANINGS) == 9
+    v = rgw("--version")
+    assert v.returncode == 0 and v.stdout.startswith("rgw ") and "wire contract" in v.stdout

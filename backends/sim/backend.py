@@ -269,9 +269,12 @@ class SimBackend(Backend):
                 MoveRobot_Feedback(request_id=m.request_id, progress=m.progress, state=m.state)
             )
         result = MoveRobot_Result(success=m.success, request_id=m.request_id, message=m.message)
+        was_canceled = canceled or (goal.cancel_requested and not m.success)
+        # A canceled motion's last feedback says so, not "failed" (issue 14).
+        state = "canceled" if was_canceled else m.state
         goal.publish_feedback(
-            MoveRobot_Feedback(request_id=m.request_id, progress=m.progress, state=m.state)
+            MoveRobot_Feedback(request_id=m.request_id, progress=m.progress, state=state)
         )
-        if canceled or (goal.cancel_requested and not m.success):
+        if was_canceled:
             return goal.canceled(result)
         return result

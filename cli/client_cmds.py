@@ -1,0 +1,336 @@
+"""``rgw info``, ``echo``, ``pub`` and ``call``: one gateway, through the public SDK."""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import queue
+import re
+import signal
+import statistics
+import sys
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import msgspec
+
+from schemas import SERVICES, Clock, Event, GatewayInfo
+from schemas import message_type as topic_type
+
+from . import names
+from .common import Subparsers, client_options, command, connect, timeout_of
+from .exitcodes import FAILED, OK, REJECTED, TIMEOUT, UNAVAILABLE, USAGE, CliError
+from .inputs import message
+from .output import Printer, builtins, check_field, output_options
+
+INFO_EXAMPLES = """
+rgw info                        # what the gateway on 127.0.0.1:7447 serves, as a table
+rgw info --json | jq '.endpoints[] | select(.available) | .name'
+"""
+ECHO_EXAMPLES = """
+rgw echo /feedback/joint        # decoded; indented on a terminal, JSON lines in a pipe
+rgw echo /feedback/joint --once --field position
+rgw echo /feedback/joint --hz   # rate statistics, like `ros2 topic hz`
+rgw echo /feedback/joint --jsonl | jq .position[0]
+rgw echo _gateway/events        # why commands were refused
+rgw echo /feedback/robot_server_state --timeout 2   # exit 7 if nothing comes in 2 s
+"""
+PUB_EXAMPLES = """
+rgw pub /control/joint_position '{name: [NECK1], position: [0.3]}'
+rgw pub /control/cmd_vel '{linear: {x: 0.2}}' --rate 10
+rgw pub /control/cmd_vel '{"linear": {"x": 0.2}}' --rate 10 --count 30   # JSON works too
+"""
+CALL_EXAMPLES = """
+rgw call /map_manager/get_map_list
+rgw call /control/set_property '{property_type: SpeedRatio, value: 0.5}'
+rgw call /control/set_property '{property_type: SwitchRunMode, value: 2}' --field success
+"""
+_AT = re.compile(r"(?P<msg>.*?)\s*-\s*at `\$\.?(?P<path>[^`]*)`$")
+
+
+def register(sub: Subparsers) -> None:
+    i = command(sub, "info", "show what a running gateway serves", INFO_EXAMPLES)
+    i.add_argument("--json", action="store_true", help="the raw _gateway/info reply, as JSON")
+    client_options(i)
+    i.set_defaults(func=cmd_info)
+
+    e = command(sub, "echo", "print the messages of a topic", ECHO_EXAMPLES)
+    e.add_argument("name", help="topic name (plain or sim twin), _gateway/events or /clock")
+    e.add_argument("--hz", action="store_true", help="print rate statistics instead")
+    e.add_argument("--window", type=int, default=1000, help="samples in the --hz window")
+    e.add_argument("--count", type=int, default=0, help="stop after N messages")
+    e.add_argument("--once", action="store_true", help="print one message and exit")
+    output_options(e)
+    client_options(
+        e,
+        "seconds to wait for the gateway, then for each message: exit 7 when none comes "
+        "(default: wait for messages for ever)",
+    )
+    e.set_defaults(func=cmd_echo)
+
+    pu = command(sub, "pub", "publish a command (checked before it is sent)", PUB_EXAMPLES)
+    pu.add_argument("name")
+    pu.add_argument("message", help="the message, YAML flow syntax or JSON")
+    pu.add_argument("--rate", type=float, default=0.0, help="repeat at HZ until Ctrl-C")
+    pu.add_argument("--count", type=int, default=0, help="with --rate, stop after N")
+    client_options(pu)
+    pu.set_defaults(func=cmd_pub)
+
+    c = command(sub, "call", "call a service", CALL_EXAMPLES)
+    c.add_argument("name")
+    c.add_argument("request", nargs="?", default="{}", help="the request, YAML flow syntax or JSON")
+    output_options(c)
+    client_options(c)
+    c.set_defaults(func=cmd_call)
+
+
+def check(msg: Any, type_: type[msgspec.Struct]) -> Any:
+    """``msg`` as ``type_``, or a USAGE CliError naming the field: before any connection."""
+    try:
+        return msgspec.convert(msg, type_)
+    except msgspec.ValidationError as e:
+        text = str(e)
+        m = _AT.match(text)
+        if m is not None:
+            path = m.group("path").replace("].", "]").replace(".[", "[")
+            text = f"{path}: {m.group('msg')}" if path else m.group("msg")
+        raise CliError(f"{text}; nothing was sent", USAGE) from None
+
+
+# --- info -----------------------------------------------------------------------------
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    with connect(args) as robot:
+        info: GatewayInfo = robot.info
+    if args.json:
+        print(msgspec.json.encode(info).decode())
+        return OK
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(soft_wrap=True)
+    ns = info.namespace or "(none)"
+    console.print(
+        f"[bold]{info.name}[/bold] {info.version}, contract {info.contract_version}, "
+        f"backend [bold]{info.backend}[/bold], clock {info.clock}, names {info.names}, "
+        f"namespace {ns}, encoding {info.encoding}"
+    )
+    table = Table(box=None, pad_edge=False, show_edge=False)
+    for col in ("NAME", "KIND", "TYPE", "AVAILABLE"):
+        table.add_column(col, no_wrap=True)
+    for ep in info.endpoints:
+        table.add_row(
+            ep.name,
+            ep.kind,
+            ep.type,
+            "yes" if ep.available else "[red]no[/red]",
+        )
+    console.print(table)
+    up = sum(1 for ep in info.endpoints if ep.available)
+    console.print(f"{len(info.endpoints)} endpoints, {up} available")
+    return OK
+
+
+# --- echo -----------------------------------------------------------------------------
+
+
+class Rate:
+    """``ros2 topic hz``-style statistics over a window of arrival intervals."""
+
+    def __init__(self, window: int) -> None:
+        self.times: deque[float] = deque(maxlen=window + 1)
+        self.lock = threading.Lock()
+        self.count = 0
+
+    def tick(self) -> None:
+        with self.lock:
+            self.times.append(time.monotonic())
+            self.count += 1
+
+    def last(self) -> float | None:
+        with self.lock:
+            return self.times[-1] if self.times else None
+
+    def report(self) -> str | None:
+        with self.lock:
+            t = list(self.times)
+        if len(t) < 2:
+            return None
+        d = [b - a for a, b in itertools.pairwise(t)]
+        mean = statistics.fmean(d)
+        sd = statistics.pstdev(d)
+        return (
+            f"average rate: {1 / mean:.3f}\n\tmin: {min(d):.3f}s max: {max(d):.3f}s "
+            f"std dev: {sd:.5f}s window: {len(d) + 1}"
+        )
+
+
+def echo_type(name: str) -> type[msgspec.Struct]:
+    n = names.canonical(name)
+    if n == "_gateway/events":
+        return Event
+    if n == "/clock":
+        return Clock
+    return topic_type(names.endpoint(name, ("pub",)))
+
+
+def cmd_echo(args: argparse.Namespace) -> int:
+    type_ = echo_type(args.name)
+    if args.field:
+        check_field(type_, args.field)
+    limit = 1 if args.once else args.count
+    printer = Printer(args.jsonl, args.field)
+    gap = args.timeout  # None: wait for messages for ever
+    inbox: queue.Queue[Any] = queue.Queue(maxsize=1000)
+    dropped = [0]
+    rate = Rate(args.window)
+
+    def on(msg: Any) -> None:
+        rate.tick()
+        if args.hz:
+            return
+        try:
+            inbox.put_nowait(msg)
+        except queue.Full:
+            dropped[0] += 1
+
+    with connect(args) as robot:
+        n = names.canonical(args.name)
+        if n == "_gateway/events":
+            sub: Any = robot.events(on)
+        elif n == "/clock":
+            if robot.info.clock != "sim":
+                raise CliError(
+                    f"/clock: this gateway's clock is {robot.info.clock!r}; only a simulator "
+                    "publishes /clock",
+                    UNAVAILABLE,
+                )
+            sub = robot.node.subscribe("/clock", Clock, on)
+        else:
+            names.check_served(args.name, names.endpoint(args.name, ("pub",)), robot.info)
+            sub = robot.subscribe(args.name, on, keep=1)
+        try:
+            return _echo_loop(args, printer, inbox, rate, limit, gap, dropped)
+        finally:
+            (sub.close if hasattr(sub, "close") else sub.undeclare)()
+
+
+def _echo_loop(
+    args: argparse.Namespace,
+    printer: Printer,
+    inbox: queue.Queue[Any],
+    rate: Rate,
+    limit: int,
+    gap: float | None,
+    dropped: list[int],
+) -> int:
+    count = 0
+    last = time.monotonic()
+    next_report = last + 1.0
+    try:
+        while True:
+            try:
+                msg = inbox.get(timeout=0.1)
+            except queue.Empty:
+                msg = None
+            now = time.monotonic()
+            if args.hz:
+                t = rate.last()
+                if t is not None and t > last:
+                    last = t
+                if now >= next_report:
+                    r = rate.report()
+                    print(r if r else "no new messages", flush=True)
+                    next_report += 1.0
+                if limit and rate.count >= limit:
+                    return OK
+            elif msg is not None:
+                last = now
+                printer.emit(msg)
+                count += 1
+                if limit and count >= limit:
+                    return OK
+            if gap is not None and now - last > gap:
+                what = "another message" if count else "a message"
+                raise CliError(f"{args.name}: no {what} within {gap:g} s", TIMEOUT)
+    except KeyboardInterrupt:
+        return OK
+    finally:
+        if dropped[0]:
+            print(f"rgw: {dropped[0]} messages not printed (too fast)", file=sys.stderr)
+
+
+# --- pub ------------------------------------------------------------------------------
+
+
+def cmd_pub(args: argparse.Namespace) -> int:
+    e = names.endpoint(args.name, ("sub",))
+    type_ = topic_type(e)
+    msg = check(message(args.message, type_), type_)
+    with connect(args) as robot:
+        names.check_served(args.name, e, robot.info)
+        robot.publish(args.name, msg)
+        if args.rate <= 0:
+            return OK
+        stop = threading.Event()
+        signal.signal(signal.SIGINT, lambda *_: stop.set())
+        n = 1
+        period = 1.0 / args.rate
+        next_t = time.monotonic() + period
+        while not stop.is_set() and not (args.count and n >= args.count):
+            stop.wait(max(0.0, next_t - time.monotonic()))
+            if stop.is_set():
+                break
+            robot.publish(args.name, msg)
+            n += 1
+            next_t += period
+        print(f"published {n} messages", file=sys.stderr)
+    return OK
+
+
+# --- call -----------------------------------------------------------------------------
+
+
+def error_code(code: str) -> int:
+    """The exit status of a service's ``reply_err`` code."""
+    if code == "unavailable":
+        return UNAVAILABLE
+    if code == "error":
+        return FAILED
+    return REJECTED
+
+
+def cmd_call(args: argparse.Namespace) -> int:
+    from gateway.client import ServiceError
+
+    e = names.endpoint(args.name, ("srv",))
+    req_type = SERVICES[e.type].Request
+    req = check(message(args.request, req_type), req_type)
+    if args.field:
+        check_field(SERVICES[e.type].Response, args.field)
+    printer = Printer(args.jsonl, args.field)
+    with connect(args) as robot:
+        try:
+            res = robot.call(args.name, req, timeout=timeout_of(args))
+        except ServiceError as err:
+            field = f" (field {err.field})" if err.field else ""
+            print(f"rgw: {args.name} refused: {err.message}{field} [{err.code}]", file=sys.stderr)
+            if printer.jsonl:
+                printer.field = None
+                printer.emit({"error": {"code": err.code, "message": err.message,
+                                        "field": err.field}})  # fmt: skip
+            return error_code(err.code)
+        except TimeoutError:
+            raise CliError(
+                f"{args.name}: no reply within {timeout_of(args):g} s", TIMEOUT
+            ) from None
+    printer.emit(res)
+    body = builtins(res)
+    if isinstance(body, dict) and body.get("success") is False:
+        why = body.get("message") or "no message"
+        print(f"rgw: {args.name}: success: false: {why}", file=sys.stderr)
+        return FAILED
+    return OK

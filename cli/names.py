@@ -1,0 +1,67 @@
+"""Names checked before anything waits: against the catalog, then the gateway's info.
+
+A typo gets "did you mean" (difflib) instead of a silent wait; a name of the wrong kind
+says which command takes it; a name the gateway lists as unavailable fails at once.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+from schemas import BY_NAME, Endpoint, GatewayInfo
+
+from .exitcodes import UNAVAILABLE, USAGE, CliError
+from .inputs import suggest
+
+KIND_WORD: Final = {"pub": "topic", "sub": "command topic", "srv": "service", "act": "action"}
+COMMAND_FOR: Final = {
+    "pub": "rgw echo",
+    "sub": "rgw pub",
+    "srv": "rgw call",
+    "act": "rgw action",
+}
+#: Keys that are no endpoint of the document but that ``rgw echo`` can follow.
+EXTRA_TOPICS: Final = ("_gateway/events", "/clock")
+
+
+def canonical(name: str) -> str:
+    n = name.strip()
+    if n.strip("/") in ("_gateway/events", "clock"):
+        return n.strip("/") if n.strip("/") == "_gateway/events" else "/clock"
+    return n if n.startswith("/") else "/" + n
+
+
+def endpoint(name: str, kinds: tuple[str, ...]) -> Endpoint:
+    """The catalog entry of ``name`` if it is one of ``kinds``; CliError otherwise."""
+    n = canonical(name)
+    e = BY_NAME.get(n)
+    want = " or ".join(KIND_WORD[k] for k in kinds)
+    if e is None:
+        pool = [x for x, ep in BY_NAME.items() if ep.kind in kinds]
+        if "pub" in kinds:
+            pool += list(EXTRA_TOPICS)
+        hint = suggest(n, pool) or suggest(n, list(BY_NAME))
+        raise CliError(f"{name}: no {want} of that name{hint} (see `rgw list`)", USAGE)
+    if e.kind not in kinds:
+        raise CliError(
+            f"{name} is a {KIND_WORD[e.kind]}, not a {want}; use `{COMMAND_FOR[e.kind]} {name}`",
+            USAGE,
+        )
+    return e
+
+
+def check_served(name: str, e: Endpoint, info: GatewayInfo) -> None:
+    """UNAVAILABLE when the gateway does not serve ``e`` or lists it as unavailable."""
+    for ep in info.endpoints:
+        if ep.plain_name == e.name or ep.name == e.name or ep.name == canonical(name):
+            if not ep.available:
+                raise CliError(
+                    f"{name}: not available on this gateway (backend {info.backend!r}); "
+                    "try `rgw sim`, or see `rgw info`",
+                    UNAVAILABLE,
+                )
+            return
+    raise CliError(
+        f"{name}: this gateway (backend {info.backend!r}) does not serve it (see `rgw info`)",
+        UNAVAILABLE,
+    )

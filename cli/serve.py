@@ -1,0 +1,244 @@
+"""``rgw serve``, ``rgw sim`` and ``rgw ros2-bridge``: the long-running processes."""
+
+from __future__ import annotations
+
+import argparse
+import errno
+import signal
+import socket
+import threading
+from pathlib import Path
+from typing import Any
+
+from schemas.catalog import Profile
+
+from .common import DEFAULT_ENDPOINT, Subparsers, client_options, command, locator, plain
+from .exitcodes import CANNOT_SERVE, OK, USAGE, CliError
+
+SERVE_EXAMPLES = f"""
+rgw serve                       # the gateway on {DEFAULT_ENDPOINT}, no robot
+rgw serve --backend mujoco --namespace r1 --names plain --listen tcp/127.0.0.1:7448
+"""
+SIM_EXAMPLES = f"""
+rgw sim                         # the simulated robot on {DEFAULT_ENDPOINT}
+rgw sim --speed 5 --names plain     # five times real time, the robot's own names
+rgw sim --scene grasp --listen 127.0.0.1:7450   # a box by the right hand, another port
+"""
+BRIDGE_EXAMPLES = """
+rgw ros2-bridge                 # the gateway on 127.0.0.1:7447, in ROS 2
+ROS_DOMAIN_ID=7 rgw ros2-bridge --namespace r1 --connect tcp/127.0.0.1:7448
+"""
+
+
+def serve_options(s: argparse.ArgumentParser) -> None:
+    s.add_argument(
+        "--names",
+        choices=("sim", "plain"),
+        default=None,
+        help="serve the sim twins of sections 1-3 (sim) or the plain names "
+        "throughout (plain); default sim for a simulator, else plain",
+    )
+    s.add_argument("--namespace", default="", help="prefix of every key, e.g. r1")
+    s.add_argument(
+        "--listen",
+        action="append",
+        default=None,
+        metavar="LOCATOR",
+        help=f"where to listen, tcp/HOST:PORT or HOST:PORT (default {DEFAULT_ENDPOINT})",
+    )
+    s.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="LOCATOR",
+        help="a router or peer to connect to",
+    )
+    s.add_argument(
+        "--zenoh-config",
+        default=None,
+        metavar="FILE",
+        help="a Zenoh configuration file (access control, TLS, ...)",
+    )
+    s.add_argument(
+        "--encoding",
+        choices=("msgpack", "json"),
+        default="msgpack",
+        help="encoding of what the gateway publishes and replies by default",
+    )
+    s.add_argument(
+        "--state-dir",
+        default=None,
+        metavar="DIR",
+        help="where the gateway keeps its state (start-up mode)",
+    )
+
+
+def register(sub: Subparsers) -> None:
+    sv = command(sub, "serve", "run the gateway on a backend", SERVE_EXAMPLES)
+    sv.add_argument(
+        "--backend", default="none", help="what the gateway drives: none (default) or mujoco"
+    )
+    serve_options(sv)
+    sv.set_defaults(func=cmd_serve)
+
+    sim = command(sub, "sim", "run the gateway on the embedded MuJoCo simulation", SIM_EXAMPLES)
+    serve_options(sim)
+    sim.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="simulated seconds per wall second (default 1; 0: as fast as possible)",
+    )
+    sim.add_argument(
+        "--joint-rate",
+        type=float,
+        default=200.0,
+        help="Hz of /feedback/joint (default 200, up to 1000)",
+    )
+    sim.add_argument(
+        "--scene",
+        choices=("room", "grasp"),
+        default="room",
+        help="the world: room (default), or grasp (a box by the right hand)",
+    )
+    sim.add_argument(
+        "--end-effector",
+        default="hands",
+        metavar="TOOLS",
+        help="hands (default), grippers, or per arm: left=hand,right=gripper",
+    )
+    sim.add_argument(
+        "--state-rate",
+        type=float,
+        default=50.0,
+        help="Hz of /feedback/robot_server_state (default 50)",
+    )
+    sim.set_defaults(func=cmd_serve)
+
+    rb = command(
+        sub,
+        "ros2-bridge",
+        "serve the gateway's endpoints on ROS 2 (needs the ros2 extra)",
+        BRIDGE_EXAMPLES,
+    )
+    client_options(rb)
+    rb.set_defaults(func=cmd_ros2_bridge)
+
+
+def check_listen(locs: list[str]) -> None:
+    """CANNOT_SERVE, in one line, when a TCP port to listen on is taken."""
+    for loc in locs:
+        proto, _, addr = loc.partition("/")
+        if proto != "tcp":
+            continue
+        host, _, port_text = addr.split("#", 1)[0].split("?", 1)[0].rpartition(":")
+        if not port_text.isdigit():
+            raise CliError(f"--listen {loc}: the port must be a number", USAGE)
+        port = int(port_text)
+        if port == 0:
+            continue
+        host = host.strip("[]")
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        with socket.socket(family, socket.SOCK_STREAM) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                s.bind((host, port))
+            except OSError as e:
+                if e.errno == errno.EADDRINUSE:
+                    raise CliError(
+                        f"cannot listen on {loc}: port {port} is already in use (another "
+                        f"`rgw sim`?); stop it or pick another port: --listen "
+                        f"tcp/{host}:{port + 1}",
+                        CANNOT_SERVE,
+                    ) from None
+                raise CliError(f"cannot listen on {loc}: {e.strerror or e}", CANNOT_SERVE) from None
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from backends import BACKENDS
+
+    try:
+        listen = [locator(x) for x in (args.listen or [DEFAULT_ENDPOINT])]
+        connect = [locator(x) for x in args.connect]
+    except CliError as e:
+        raise CliError(f"--listen/--connect: {e.message}", CANNOT_SERVE) from None
+    check_listen(listen)
+    if args.command == "sim":
+        from backends.sim import SimBackend
+
+        try:
+            backend: Any = SimBackend(
+                speed=args.speed,
+                joint_rate=args.joint_rate,
+                state_rate=args.state_rate,
+                scene=args.scene,
+                end_effector=args.end_effector,
+            )
+        except ValueError as e:
+            raise CliError(f"rgw sim: {e}", USAGE) from None
+    elif args.backend not in BACKENDS:
+        raise CliError(f"unknown backend {args.backend!r}; known: {', '.join(BACKENDS)}", USAGE)
+    else:
+        backend = BACKENDS[args.backend]()
+    names: Profile = args.names or ("sim" if backend.clock == "sim" else "plain")
+    import zenoh
+
+    from gateway.server import Gateway
+
+    try:
+        gw = Gateway(
+            backend,
+            names=names,
+            namespace=args.namespace,
+            listen=listen,
+            connect=connect,
+            config_file=args.zenoh_config,
+            output_format=args.encoding,
+            state_dir=Path(args.state_dir) if args.state_dir else None,
+        )
+    except zenoh.ZError as e:
+        raise CliError(f"cannot serve on {', '.join(listen)}: {plain(e)}", CANNOT_SERVE) from None
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    print(
+        f"robot-gateway: backend {backend.name}, names {names}, listening on "
+        f"{', '.join(listen)}" + (f", namespace {args.namespace}" if args.namespace else ""),
+        flush=True,
+    )
+    try:
+        stop.wait()
+    finally:
+        gw.close()
+    return OK
+
+
+def cmd_ros2_bridge(args: argparse.Namespace) -> int:
+    from .common import locators, probe, timeout_of
+
+    try:
+        from gateway.ros2.bridge import Bridge
+    except ImportError as e:
+        raise CliError(
+            f'rgw ros2-bridge: rclpy is not installed ({e}); pip install -e ".[ros2]"', USAGE
+        ) from None
+    locs = locators(args)
+    probe(locs, timeout_of(args))
+    bridge = Bridge(locs, namespace=args.namespace, timeout=timeout_of(args))
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    print(
+        f"robot-gateway ROS 2 bridge: {len(bridge.served)} endpoints bridged, "
+        f"{len(bridge.skipped)} not (interface packages not built)",
+        flush=True,
+    )
+    for name, why in sorted(bridge.skipped.items()):
+        print(f"  not bridged: {name}: {why}", flush=True)
+    thread = bridge.start()
+    try:
+        stop.wait()
+    finally:
+        bridge.close()
+        thread.join(timeout=2)
+    return OK
