@@ -11,6 +11,16 @@ def _sim(**kw: object) -> Backend:
     return SimBackend(**kw)  # type: ignore[arg-type]
 
 
-BACKENDS: dict[str, Callable[[], Backend]] = {"none": NullBackend, "mujoco": _sim}
+def _pinocchio(**kw: object) -> Backend:
+    from .pinocchio import PinocchioBackend
+
+    return PinocchioBackend(**kw)  # type: ignore[arg-type]
+
+
+BACKENDS: dict[str, Callable[[], Backend]] = {
+    "none": NullBackend,
+    "mujoco": _sim,
+    "pinocchio": _pinocchio,
+}
 
 __all__ = ["BACKENDS", "Backend", "GoalHandle", "Hub", "NullBackend", "Provider", "Unavailable"]

@@ -76,7 +76,9 @@ def serve_options(s: argparse.ArgumentParser) -> None:
 def register(sub: Subparsers) -> None:
     sv = command(sub, "serve", "run the gateway on a backend", SERVE_EXAMPLES)
     sv.add_argument(
-        "--backend", default="none", help="what the gateway drives: none (default) or mujoco"
+        "--backend",
+        default="none",
+        help="what the gateway drives: none (default), mujoco, or pinocchio (the 20 joints only)",
     )
     serve_options(sv)
     sv.set_defaults(func=cmd_serve)
