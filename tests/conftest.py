@@ -113,3 +113,19 @@ def wait_until(pred, timeout: float = 5.0, interval: float = 0.01) -> bool:  # t
         if v or time.monotonic() > deadline:
             return bool(v)
         time.sleep(interval)
+
+
+@pytest.fixture(scope="session")
+def ros2_interfaces() -> Path:
+    """The robot's ROS 2 interface packages, built into this environment once per run
+    (``rgw ros2-interfaces install``; a no-op when the installed ones are current)."""
+    pytest.importorskip("rclpy")
+    from gateway.ros2 import build
+
+    prefix = Path(sys.prefix).resolve()
+    try:
+        build.check_toolchain(prefix)
+    except build.BuildError as e:
+        pytest.skip(str(e))
+    build.install(prefix, say=lambda _: None)
+    return prefix

@@ -76,7 +76,7 @@ def ros() -> Iterator[Node]:
 
 @pytest.fixture(scope="module")
 def stack(
-    tmp_path_factory: pytest.TempPathFactory,
+    tmp_path_factory: pytest.TempPathFactory, ros2_interfaces: Path
 ) -> Iterator[tuple[GatewayProcess, BridgeProcess]]:
     d = tmp_path_factory.mktemp("ros2")
     gw = GatewayProcess(free_port(), d, "--speed", "2", command="sim")
@@ -182,14 +182,12 @@ def test_clock_from_the_simulator(ros: Node, stack: Any) -> None:
         ros.destroy_subscription(sub)
 
 
-def test_bridge_reports_what_it_cannot_serve(stack: Any) -> None:
+def test_bridge_serves_everything(stack: Any) -> None:
+    """With the interface packages installed, nothing is left out."""
     _, br = stack
     log = br.log_path.read_text()
-    assert (
-        "not bridged: /control/move_robot_sim: robot_interfaces/action/MoveRobot: the "
-        "interface package 'robot_interfaces' is not built here" in log
-    )
-    assert "endpoints bridged" in log
+    assert "not bridged" not in log
+    assert "endpoints bridged, 0 not" in log
 
 
 def test_survives_restarts(ros: Node, tmp_path: Path) -> None:

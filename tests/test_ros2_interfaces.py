@@ -57,6 +57,8 @@ def _fields(spec: object) -> dict[str, str]:
 def _expected(cls: type, pkg: str) -> dict[str, str]:
     out = {}
     for f in msgspec.structs.fields(cls):
+        if (cls.__name__, f.name) in idl.ZENOH_ONLY:
+            continue
         t = idl.ros_type(cls, f, pkg)
         if (
             "/" not in t.rstrip("[]")
@@ -115,3 +117,10 @@ def test_a_document_name_ros_forbids_is_mapped() -> None:
     text = (ROOT / "ros2" / "robot_interfaces" / "msg" / "RobotServerState.msg").read_text()
     assert "float64[] torso_pose_x_z_ry" in text
     assert "torso_pose_X_Z_RY" in {f.name for f in msgspec.structs.fields(S.RobotServerState)}
+
+
+def test_ros_types_carry_no_zenoh_extras() -> None:
+    """Ruling 10: success/message exist on Zenoh only; the ROS SetProperty is the document's."""
+    text = (ROOT / "ros2" / "robot_interfaces" / "srv" / "SetProperty.srv").read_text()
+    assert text.split("---")[1].split() == ["uint64", "request_id"]
+    assert {"success", "message"} <= set(S.SetProperty_Response.__struct_fields__)

@@ -1,0 +1,67 @@
+"""``rgw ros2-interfaces``: the toolchain check, the wheels' Export.cmake fix, the hashes.
+
+The build itself runs once per test run in the ``ros2_interfaces`` fixture (conftest) and
+is exercised by every ROS 2 test that uses the robot's own types.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+from gateway.ros2 import build
+
+pytest.importorskip("numpy")
+
+EXPORT = """set_target_properties(pkg::pkg__rosidl_generator_py PROPERTIES
+  INTERFACE_INCLUDE_DIRECTORIES "{dirs}"
+)
+"""
+
+
+def test_export_include_dirs_that_do_not_exist_are_pointed_here(tmp_path: Path) -> None:
+    py_inc, np_inc = build.python_includes()
+    gone = "/opt/python/cp311-cp311/include/python3.11"
+    gone_np = "/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
+    f = tmp_path / "share" / "pkg" / "cmake" / "export_pkg__rosidl_generator_pyExport.cmake"
+    f.parent.mkdir(parents=True)
+    f.write_text(EXPORT.format(dirs=f"{gone};{gone_np};{tmp_path}"))
+    ok = tmp_path / "share" / "ok" / "cmake" / "export_okExport.cmake"
+    ok.parent.mkdir(parents=True)
+    ok.write_text(EXPORT.format(dirs=str(tmp_path)))
+    assert build.patch_exports(tmp_path) == [f]
+    assert f'"{py_inc};{np_inc};{tmp_path}"' in f.read_text()
+    assert build.patch_exports(tmp_path) == []  # idempotent
+    assert ok.read_text() == EXPORT.format(dirs=str(tmp_path))  # what exists is left alone
+
+
+def test_missing_tools_are_named(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PATH", str(tmp_path))  # no cmake, no compiler
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.delenv("CXX", raising=False)
+    with pytest.raises(build.BuildError) as e:
+        build.check_toolchain(tmp_path)  # an empty prefix: no wheels either
+    msg = str(e.value)
+    assert "cmake (Debian/Ubuntu: apt-get install cmake" in msg
+    assert "a C and C++ compiler" in msg
+    assert "ros-kilted-rosidl-default-generators" in msg and '".[ros2]"' in msg
+
+
+def test_the_cli_says_what_is_missing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from cli.main import main
+
+    assert main(["ros2-interfaces", "install", "--prefix", str(tmp_path)]) == 1
+    assert "missing the packages" in capsys.readouterr().err
+    assert not (tmp_path / "lib").exists()  # nothing was built
+
+
+def test_status_of_an_empty_prefix(tmp_path: Path) -> None:
+    assert set(build.status(tmp_path).values()) == {"missing"}
+
+
+def test_installed_packages_are_current(ros2_interfaces: Path) -> None:
+    assert set(build.status(ros2_interfaces).values()) == {"current"}
+    assert ros2_interfaces == Path(sys.prefix).resolve()
+    build.verify(ros2_interfaces)  # every type imports in a fresh interpreter
