@@ -111,7 +111,7 @@ def ik_and_ruckig() -> None:
             kin.ik_step(q, s, targets[s])
         times.append(time.perf_counter() - t)
     print(f"- IK per cycle, both arms (two DLS steps): {us(times)}")
-    otg, inp, out = ctl._otg, ctl._inp, ctl._out
+    otg, inp, out = ctl.tracker.otg, ctl.tracker.inp, ctl.tracker.out
     inp.target_position = (HOME_Q + 0.3).tolist()
     times = []
     for _ in range(2000):

@@ -1,0 +1,130 @@
+"""SetProperty: what each property does, given the value ``parse_property`` checked.
+
+``schemas.wholebody.parse_property`` turns the request's string into a typed value
+(float, bool, int, tuple or None) and refuses bad ones; each handler here takes that
+value, refuses what the robot's state forbids now (raising CommandError with the rule)
+and posts the command the loop applies. One table, keyed by the property type.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Final
+
+import numpy as np
+
+from schemas import CommandError
+
+from .commands import (
+    ClearError,
+    SetCartesianGains,
+    SetJointGains,
+    SetTcp,
+    SwitchMode,
+    UpdateLimits,
+)
+from .modes import SWITCH_RUN_MODES, RunMode, Status
+
+if TYPE_CHECKING:
+    from .controller import Controller
+
+ARM_JOINT_COUNT: Final = 14
+
+
+def _speed_ratio(ctl: Controller, value: float) -> str:
+    ctl.speed_ratio = float(value)
+    ctl.post(UpdateLimits())
+    return f"speed ratio {value:g}"
+
+
+def _safe_level(ctl: Controller, value: float) -> str:
+    ctl.safe_level = float(value)
+    ctl.post(UpdateLimits())
+    return f"safety level {value:g}"
+
+
+def _tcp(side: str, prop: str) -> Callable[[Controller, tuple[float, ...]], str]:
+    def apply(ctl: Controller, value: tuple[float, ...]) -> str:
+        if ctl.goals.busy():
+            raise CommandError("value", f"{prop} cannot change while a motion runs", "busy")
+        ctl.post(SetTcp(side, tuple(value)))
+        return f"{side} tool frame set"
+
+    return apply
+
+
+def _clear_error(ctl: Controller, value: None) -> str:
+    ctl.post(ClearError())
+    return "errors cleared" if ctl.status == Status.ERROR else "no error to clear"
+
+
+def _refuse_drag_in_error(ctl: Controller) -> None:
+    if ctl.status == Status.ERROR:
+        raise CommandError("value", "drag refused: the robot is in Error", "robot_error")
+
+
+def _enable_drag(ctl: Controller, value: bool) -> str:
+    if value:
+        _refuse_drag_in_error(ctl)
+    ctl.post(SwitchMode(RunMode.DRAG if value else RunMode.POSITION))
+    return "drag on" if value else "drag off, holding the pose"
+
+
+def _enable_sleep(ctl: Controller, value: bool) -> str:
+    ctl.post(SwitchMode(RunMode.SLEEP if value else RunMode.POSITION))
+    return "asleep: motors disabled" if value else "awake, holding the pose"
+
+
+def _switch_run_mode(ctl: Controller, value: int) -> str:
+    mode = SWITCH_RUN_MODES[int(value)]
+    if mode == RunMode.DRAG:
+        _refuse_drag_in_error(ctl)
+    ctl.post(SwitchMode(mode))
+    return f"run mode {mode.value.replace('_', ' ')}"
+
+
+def _joint_gains(prop: str) -> Callable[[Controller, tuple[float, ...]], str]:
+    def apply(ctl: Controller, value: tuple[float, ...]) -> str:
+        arr = np.full(ARM_JOINT_COUNT, value[0]) if len(value) == 1 else np.asarray(value, float)
+        if prop == "JointStiffness":
+            ctl.post(SetJointGains(stiffness=arr))
+        else:
+            ctl.post(SetJointGains(damping=arr))
+        return f"{prop} set"
+
+    return apply
+
+
+def _cart_stiffness(ctl: Controller, value: float) -> str:
+    ctl.post(SetCartesianGains(stiffness=float(value)))
+    return "Cartesian stiffness set"
+
+
+def _cart_damping_ratio(ctl: Controller, value: float) -> str:
+    ctl.post(SetCartesianGains(damping_ratio=float(value)))
+    return "Cartesian damping ratio set"
+
+
+#: property type -> handler(controller, parsed value) -> the reply's message
+HANDLERS: Final[dict[str, Callable[[Controller, Any], str]]] = {
+    "SpeedRatio": _speed_ratio,
+    "SafeLevel": _safe_level,
+    "TcpPrimary": _tcp("left", "TcpPrimary"),
+    "TcpSecondary": _tcp("right", "TcpSecondary"),
+    "ClearError": _clear_error,
+    "EnableDrag": _enable_drag,
+    "EnableSleep": _enable_sleep,
+    "SwitchRunMode": _switch_run_mode,
+    "JointStiffness": _joint_gains("JointStiffness"),
+    "JointDamping": _joint_gains("JointDamping"),
+    "CartStiffness": _cart_stiffness,
+    "CartDampingRatio": _cart_damping_ratio,
+}
+
+
+def apply_property(ctl: Controller, prop: str, value: Any) -> str:
+    """Apply one parsed property; returns the reply's message or raises CommandError."""
+    handler = HANDLERS.get(prop)
+    if handler is None:
+        raise CommandError("property_type", f"unknown property {prop!r}", "bad_enum")
+    return handler(ctl, value)
