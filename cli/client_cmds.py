@@ -111,7 +111,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    console = Console(soft_wrap=True)
+    console = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 200)
     ns = info.namespace or "(none)"
     console.print(
         f"[bold]{info.name}[/bold] {info.version}, contract {info.contract_version}, "

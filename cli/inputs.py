@@ -25,12 +25,12 @@ from .exitcodes import USAGE, CliError
 
 
 def suggest(word: str, choices: list[str] | tuple[str, ...]) -> str:
-    """``"; did you mean X?"`` for the closest of ``choices``, or ``""``."""
+    """``" (did you mean X?)"`` for the closest of ``choices``, or ``""``."""
     close = difflib.get_close_matches(word, list(choices), n=3, cutoff=0.6)
     if not close:
         lowered = {c.lower(): c for c in choices}
         close = [lowered[word.lower()]] if word.lower() in lowered else []
-    return f"; did you mean {' or '.join(close)}?" if close else ""
+    return f" (did you mean {' or '.join(close)}?)" if close else ""
 
 
 def parse(text: str | None) -> Any:

@@ -10,7 +10,6 @@ import argparse
 import logging
 import os
 import sys
-from importlib.metadata import PackageNotFoundError, version
 
 from . import action_cmd, catalog_cmds, client_cmds, ros2_cmds, serve
 from .catalog_cmds import all_types as all_types  # used by the schema tests
@@ -21,6 +20,8 @@ MODULES = (serve, catalog_cmds, client_cmds, action_cmd, ros2_cmds)
 
 
 def rgw_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
     from schemas.protocol import CONTRACT_VERSION
 
     try:
@@ -28,6 +29,19 @@ def rgw_version() -> str:
     except PackageNotFoundError:
         v = "unknown"
     return f"rgw {v} (wire contract {CONTRACT_VERSION})"
+
+
+class _Version(argparse.Action):
+    """``--version``, worked out only when asked (importlib.metadata is slow to import)."""
+
+    def __init__(self, option_strings: list[str], dest: str, **kw: object) -> None:
+        super().__init__(
+            option_strings, dest, nargs=0, help="print rgw's version and the wire contract's"
+        )
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object) -> None:
+        print(rgw_version())
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -38,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="examples:\n  rgw sim\n  rgw list\n  rgw echo /feedback/joint --hz\n"
         "run `rgw COMMAND --help` for each command's examples.\n\n" + epilog(),
     )
-    p.add_argument("--version", action="version", version=rgw_version())
+    p.add_argument("--version", action=_Version)
     p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for m in MODULES:

@@ -14,6 +14,7 @@ from .exitcodes import UNAVAILABLE, USAGE, CliError
 from .inputs import suggest
 
 KIND_WORD: Final = {"pub": "topic", "sub": "command topic", "srv": "service", "act": "action"}
+ARTICLE: Final = {"pub": "a", "sub": "a", "srv": "a", "act": "an"}
 COMMAND_FOR: Final = {
     "pub": "rgw echo",
     "sub": "rgw pub",
@@ -44,7 +45,8 @@ def endpoint(name: str, kinds: tuple[str, ...]) -> Endpoint:
         raise CliError(f"{name}: no {want} of that name{hint} (see `rgw list`)", USAGE)
     if e.kind not in kinds:
         raise CliError(
-            f"{name} is a {KIND_WORD[e.kind]}, not a {want}; use `{COMMAND_FOR[e.kind]} {name}`",
+            f"{name} is {ARTICLE[e.kind]} {KIND_WORD[e.kind]}, not {ARTICLE[kinds[0]]} {want}; "
+            f"use `{COMMAND_FOR[e.kind]} {name}`",
             USAGE,
         )
     return e
