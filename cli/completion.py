@@ -62,7 +62,7 @@ def _complete_names(parser: argparse.ArgumentParser) -> None:
         values = " ".join(words(kinds))
         for a in p._actions:
             if not a.option_strings and a.dest in ("name", "type"):
-                a.complete = {  # type: ignore[attr-defined]
+                a.complete = {
                     "bash": fn,
                     "zsh": f"({values})",
                     "preamble": {"bash": f'{fn}() {{ compgen -W "{values}" -- "$1"; }}\n'},

@@ -11,12 +11,31 @@ import logging
 import os
 import sys
 
-from . import action_cmd, catalog_cmds, client_cmds, completion, doctor, ros2_cmds, serve
+# One module a line, so engineers adding commands do not collide.
+from . import (
+    action_cmd,
+    catalog_cmds,
+    client_cmds,
+    completion,
+    doctor,
+    ros2_cmds,
+    serve,
+    top,
+)
 from .catalog_cmds import all_types as all_types  # used by the schema tests
 from .exitcodes import NO_GATEWAY, OK, TIMEOUT, CliError, epilog
 
 #: The modules that register subcommands, in the order ``--help`` lists them.
-MODULES = (serve, catalog_cmds, client_cmds, action_cmd, ros2_cmds, doctor, completion)
+MODULES = (
+    serve,
+    catalog_cmds,
+    client_cmds,
+    action_cmd,
+    ros2_cmds,
+    doctor,
+    top,
+    completion,
+)
 
 
 def rgw_version() -> str:
