@@ -254,7 +254,7 @@ def _echo_loop(
                 if limit and count >= limit:
                     return OK
             if gap is not None and now - last > gap:
-                what = "another message" if count else "a message"
+                what = "further message" if count else "message"
                 raise CliError(f"{args.name}: no {what} within {gap:g} s", TIMEOUT)
     except KeyboardInterrupt:
         return OK

@@ -134,8 +134,8 @@ def _struct(obj: Any, t: mi.StructType, path: str) -> Any:
         where = f"{path}.{key}" if path else key
         if key not in fields:
             raise CliError(
-                f"{where}: {t.cls.__name__} has no field {key!r}{suggest(key, list(fields))} "
-                f"(fields: {', '.join(fields)})",
+                f"{where}: {t.cls.__name__} has no field {key!r}{suggest(key, list(fields))}; "
+                f"fields: {', '.join(fields)}",
                 USAGE,
             )
         if t.cls is SystemMode and key == "mode" and isinstance(v, str):

@@ -43,7 +43,7 @@ def check_field(type_: type[Any], path: str) -> None:
             if part not in names:
                 raise CliError(
                     f"--field {path}: {t.cls.__name__} has no field {part!r}"
-                    f"{suggest(part, names)} (fields: {', '.join(names)})",
+                    f"{suggest(part, names)}; fields: {', '.join(names)}",
                     USAGE,
                 )
             t = next(f.type for f in t.fields if f.encode_name == part)

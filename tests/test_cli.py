@@ -30,6 +30,9 @@ COMMANDS = [
     "call",
     "action",
     "schema",
+    "doctor",
+    "top",
+    "completion",
 ]
 
 
