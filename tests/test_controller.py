@@ -256,3 +256,29 @@ def test_sleep_disables_the_motors_and_wake_holds(rig: Rig) -> None:
     rig.settle(0.3)
     assert np.max(np.abs(rig.plant.q - q0)) < 2e-3
     assert rig.finish(rig.goal("MoveJoint", target=left({0: 0.1}))).success
+
+
+def test_a_property_takes_an_id_but_never_moves_the_motion_ids(rig: Rig) -> None:
+    """Ruling 23: latest_queued/finished/errordrop describe move_robot goals only."""
+    ms = [rig.goal("MoveJoint", target=left({0: d})) for d in (0.2, 0.0)]
+    rig.run(50)
+    before = rig.ctl.take_snapshot(*rig.plant.read())
+    rid, ok, _ = rig.prop("SpeedRatio", "0.9")
+    assert ok and rid == ms[-1].request_id + 1  # one counter (ruling 6)
+    rid_bad, ok_bad, _ = rig.prop("TcpPrimary", "0, 0, 0.1, 1, 0, 0, 0")  # busy: refused
+    assert not ok_bad and rid_bad == rid + 1
+    after = rig.ctl.take_snapshot(*rig.plant.read())
+    for f in ("latest_queued_id", "latest_finished_id", "latest_errordrop_id"):
+        assert getattr(after, f) == getattr(before, f), f
+    rig.finish(ms[-1], 20)
+    assert rig.ctl.take_snapshot(*rig.plant.read()).latest_finished_id == ms[-1].request_id
+
+
+def test_after_stop_move_the_errordrop_id_is_the_last_motion_dropped(rig: Rig) -> None:
+    ms = [rig.goal("MoveJoint", target=left({0: d})) for d in (0.8, 0.0, 0.3)]
+    rig.run(200)
+    assert ms[0].state == "running"
+    rig.finish(rig.goal("StopMove"), 5)
+    assert all(not m.success for m in ms)
+    s = rig.ctl.take_snapshot(*rig.plant.read())
+    assert s.latest_errordrop_id == ms[-1].request_id

@@ -155,15 +155,12 @@ class Controller:
     def set_property(self, prop: str, value: Any) -> tuple[int, bool, str]:
         """Apply a SetProperty whose value ``parse_property`` checked; returns
         (request_id, success, message)."""
-        rid = self.next_id()
+        rid = self.next_id()  # the shared counter (ruling 6) ...
         try:
             msg = apply_property(self, prop, value)
         except CommandError as e:
-            with self.goals.lock:
-                self.goals.latest_errordrop = rid
             return rid, False, str(e)
-        with self.goals.lock:
-            self.goals.latest_finished = rid
+        # ... but the state's latest_* ids describe motions only (ruling 23)
         return rid, True, msg
 
     def planning_kin(self) -> Kinematics:
@@ -285,14 +282,15 @@ class Controller:
 
     def _stop_all(self, stop: Motion | None, why: str) -> None:
         goals = self.goals
-        for m in goals.take_queue():
-            m.finish(False, why)
-            goals.latest_errordrop = m.request_id
+        dropped = goals.take_queue()
         if goals.active is not None:
             goals.latest_errordrop = goals.active.request_id
             self._stop_active("stopped by StopMove" if stop is not None else why)
         elif stop is not None:
             self._reset_tracker(stop=True)
+        for m in dropped:  # latest_errordrop ends on the last motion dropped (ruling 23)
+            m.finish(False, why)
+            goals.latest_errordrop = m.request_id
         if stop is not None:
             self._stopper = stop
 
@@ -313,6 +311,7 @@ class Controller:
                 goals.active = None
         for m in goals.take_queue():
             m.finish(False, f"dropped: fault: {why}")
+            goals.latest_errordrop = m.request_id
         self._hold_here()
 
     def update(self, t: float, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, bool]:
