@@ -41,18 +41,29 @@ UInt64 = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]
 Nanosec = Annotated[int, msgspec.Meta(ge=0, lt=1_000_000_000)]
 
 
-class CommandError(ValueError):
+class GatewayError(Exception):
+    """The root of every error of the project: ``code`` (a short machine-readable word),
+    ``message`` (for people) and ``field`` (the dotted path of the offending field, or
+    ""). The whole tree is in ``gateway.transport.errors`` and ``gateway.client``."""
+
+    def __init__(self, code: str, message: str, field: str = "") -> None:
+        super().__init__(message)
+        self.code = code
+        self.message = message
+        self.field = field
+
+
+class CommandError(GatewayError, ValueError):
     """A command or request broke a rule of the interface.
 
     ``field`` is the dotted path of the offending field (``target``,
-    ``pose.orientation``, ``position[3]``); ``code`` is a short machine-readable word.
+    ``pose.orientation``, ``position[3]``); ``rule`` the rule it broke; ``code`` is a
+    short machine-readable word; ``message`` is ``"field: rule"``.
     """
 
     def __init__(self, field: str, rule: str, code: str = "invalid_value") -> None:
-        self.field = field
+        super().__init__(code, f"{field}: {rule}" if field else rule, field)
         self.rule = rule
-        self.code = code
-        super().__init__(f"{field}: {rule}" if field else rule)
 
 
 class Strict(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):

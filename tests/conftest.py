@@ -80,7 +80,7 @@ class GatewayProcess:
         )
 
     def wait_ready(self, namespace: str = "", timeout: float = 20.0) -> None:
-        with connect(self.locator, namespace=namespace, timeout=timeout):
+        with connect(self.locator, namespace=namespace, timeout=timeout, wait=timeout):
             pass
 
     def stop(self) -> str:

@@ -10,18 +10,27 @@ import pytest
 
 import schemas as S
 from backends import NullBackend
-from gateway.client import GatewayNotFound, Robot, ServiceError, connect, connect_async
+from gateway.client import (
+    EndpointUnavailable,
+    GatewayError,
+    GatewayNotFound,
+    GoalRejected,
+    Robot,
+    ServiceError,
+    connect,
+    connect_async,
+)
 from gateway.server import Gateway
-from gateway.transport import GoalRejected
 
 from .conftest import free_port, locator, wait_until
 
 
-def test_connect_times_out_with_a_clear_error() -> None:
+def test_a_refused_connection_fails_fast() -> None:
     t = time.monotonic()
-    with pytest.raises(GatewayNotFound, match="within 1 s"):
-        connect(locator(free_port()), timeout=1.0)
-    assert time.monotonic() - t < 5
+    with pytest.raises(GatewayNotFound, match="cannot reach") as exc:
+        connect(locator(free_port()), timeout=10.0)
+    assert time.monotonic() - t < 1.0
+    assert exc.value.code == "not_found" and isinstance(exc.value, ConnectionError)
 
 
 def test_info(robot: Robot) -> None:
@@ -68,6 +77,11 @@ def test_bad_input_is_refused_before_sending(robot: Robot) -> None:
         robot.call("/feedback/odom")
     with pytest.raises(GoalRejected, match="not available on the 'none' backend"):
         robot.send_goal("/control/move_robot", {"type": "StopMove", "motion_group": "WholeBody"})
+    with pytest.raises(GatewayError) as exc:  # one tree: the root catches every refusal
+        robot.send_goal("/control/move_robot", {"type": "StopMove", "motion_group": "WholeBody"})
+    assert isinstance(exc.value, GoalRejected) and exc.value.code == "rejected"
+    with pytest.raises(EndpointUnavailable, match="not served"):
+        robot.left_hand.close()  # the typed parts check _gateway/info first
 
 
 def test_unavailable_service_and_command_event(robot: Robot) -> None:

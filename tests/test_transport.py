@@ -243,9 +243,10 @@ def test_goal_longer_than_ten_seconds(action_pair: tuple[ActionServer, ActionCli
     """220 steps of 50 ms: 11 s, past Zenoh's default 10 s query timeout; the client's
     get_result queries (4 s each here) are renewed until the held one is answered."""
     _, cli = action_pair
+    cli.poll = 4.0
     t = time.monotonic()
     g = cli.send_goal(_goal(1, startup=True))
-    res = g.result(timeout=60, poll=4.0)
+    res = g.result(timeout=60)
     assert res.status == S.STATUS_SUCCEEDED
     assert time.monotonic() - t > 10.5
 

@@ -4,9 +4,9 @@ from .action_client import ActionClient, ClientGoal
 from .action_server import ActionServer, ServerGoal
 from .codec import CODEC, JSON, MSGPACK, Codec, Format, PayloadError, format_of
 from .config import DEFAULT_ENDPOINT, make_config, open_session
-from .errors import GoalRejected
+from .errors import GatewayError, GoalRejected, ServiceError, Timeout
 from .keys import action_key, gateway_key, key_of
-from .node import QOS, Node, Publisher, ServiceError
+from .node import QOS, Node, Publisher
 
 __all__ = [
     "CODEC",
@@ -19,12 +19,14 @@ __all__ = [
     "ClientGoal",
     "Codec",
     "Format",
+    "GatewayError",
     "GoalRejected",
     "Node",
     "PayloadError",
     "Publisher",
     "ServerGoal",
     "ServiceError",
+    "Timeout",
     "action_key",
     "format_of",
     "gateway_key",

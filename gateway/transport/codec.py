@@ -15,6 +15,8 @@ import msgspec
 
 from schemas import CommandError
 
+from .errors import PayloadError
+
 Format = Literal["msgpack", "json"]
 MSGPACK: Final = "application/msgpack"
 JSON: Final = "application/json"
@@ -24,15 +26,7 @@ _MSGPACK_MIMES: Final = frozenset({"application/msgpack", "application/x-msgpack
 
 T = TypeVar("T")
 
-
-class PayloadError(ValueError):
-    """A payload that cannot be accepted: ``code``, ``field`` (dotted path) and ``message``."""
-
-    def __init__(self, code: str, message: str, field: str = "") -> None:
-        super().__init__(message)
-        self.code = code
-        self.field = field
-        self.message = message
+__all__ = ["CODEC", "Codec", "Format", "PayloadError", "format_of", "translate"]
 
 
 def format_of(encoding: str | None, payload: bytes) -> Format:

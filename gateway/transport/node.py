@@ -26,7 +26,9 @@ from schemas import ErrorReply, Event, ServiceType, Time
 
 from .codec import CODEC, MIME, Format, PayloadError, format_of
 from .config import Mode, open_session
+from .errors import ServiceError, Timeout
 from .keys import check_namespace, gateway_key, key_of
+from .scheduler import Scheduler
 
 log = logging.getLogger("robot_gateway.transport")
 
@@ -61,16 +63,6 @@ QOS: Final[dict[str, dict[str, Any]]] = {
         reliability=zenoh.Reliability.BEST_EFFORT,
     ),
 }
-
-
-class ServiceError(Exception):
-    """A service answered ``reply_err``: ``code``, ``message`` and ``field``."""
-
-    def __init__(self, code: str, message: str, field: str = "") -> None:
-        super().__init__(message)
-        self.code = code
-        self.message = message
-        self.field = field
 
 
 def encoding_of(fmt: Format) -> zenoh.Encoding:
@@ -131,6 +123,8 @@ class Node:
         self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="rgw-svc")
         self._events: Publisher | None = None
         self._closed = False
+        #: Timers for retries and re-asks (one thread for the whole node, started on use).
+        self.scheduler = Scheduler("rgw-timer")
 
     @classmethod
     def open(
@@ -152,6 +146,10 @@ class Node:
 
     def key(self, name: str) -> str:
         return key_of(name, self.namespace)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
 
     def _keep(self, entity: Any) -> Any:
         with self._lock:
@@ -324,10 +322,42 @@ class Node:
         timeout: float = 5.0,
         fmt: Format | None = None,
     ) -> T:
+        """Ask ``key`` and return the first reply decoded as ``response_type``; raises
+        ServiceError on ``reply_err`` and Timeout when nothing answers."""
+        for reply in self._get(key, request, timeout, fmt, None):
+            out = self.decode_reply(reply, response_type)
+            if out is not None:
+                return out
+            break  # Zenoh's own "timeout" error: nobody answered in time
+        raise Timeout("timeout", f"no reply from {key} within {timeout:g} s")
+
+    def query_callback(
+        self,
+        key: str,
+        request: object | None,
+        on_reply: Callable[[zenoh.Reply], None],
+        on_done: Callable[[], None],
+        timeout: float,
+        fmt: Format | None = None,
+    ) -> None:
+        """Ask ``key`` without blocking: ``on_reply`` runs for each reply and ``on_done``
+        once the query has ended (answered, timed out, or nobody there), both on Zenoh's
+        thread. Decode a reply with :meth:`decode_reply`."""
+        self._get(key, request, timeout, fmt, zenoh.handlers.Callback(on_reply, on_done))
+
+    def _get(
+        self,
+        key: str,
+        request: object | None,
+        timeout: float,
+        fmt: Format | None,
+        handler: Any,
+    ) -> Any:
         fmt = fmt or self.output_format
         payload = CODEC.encode(request, fmt) if request is not None else None
         params = "" if payload is not None else f"?encoding={fmt}"
-        replies = self.session.get(
+        kw: dict[str, Any] = {} if handler is None else {"handler": handler}
+        return self.session.get(
             key + params,
             payload=payload,
             encoding=encoding_of(fmt) if payload else None,
@@ -335,23 +365,27 @@ class Node:
             target=zenoh.QueryTarget.BEST_MATCHING,
             priority=zenoh.Priority.INTERACTIVE_HIGH,
             express=True,
+            **kw,
         )
-        for reply in replies:
-            if reply.ok is not None:
-                body = _bytes(reply.ok.payload)
-                return CODEC.decode(body, response_type, format_of(str(reply.ok.encoding), body))
-            rerr = reply.err
-            assert rerr is not None  # a reply is ok or err
-            body = _bytes(rerr.payload)
-            try:
-                err = CODEC.decode(body, ErrorReply, format_of(str(rerr.encoding), body))
-            except PayloadError:
-                text = body.decode("utf-8", "replace")
-                if text.strip().lower() == "timeout":  # Zenoh's own: nobody answered in time
-                    break
-                raise ServiceError("error", text) from None
-            raise ServiceError(err.code, err.message, err.field)
-        raise TimeoutError(f"no reply from {key} within {timeout:g} s")
+
+    @staticmethod
+    def decode_reply(reply: zenoh.Reply, response_type: type[T]) -> T | None:
+        """A reply decoded as ``response_type``; ServiceError for a ``reply_err``; None for
+        Zenoh's own "timeout" error (nobody answered in time)."""
+        if reply.ok is not None:
+            body = _bytes(reply.ok.payload)
+            return CODEC.decode(body, response_type, format_of(str(reply.ok.encoding), body))
+        rerr = reply.err
+        assert rerr is not None  # a reply is ok or err
+        body = _bytes(rerr.payload)
+        try:
+            err = CODEC.decode(body, ErrorReply, format_of(str(rerr.encoding), body))
+        except PayloadError:
+            text = body.decode("utf-8", "replace")
+            if text.strip().lower() == "timeout":
+                return None
+            raise ServiceError("error", text) from None
+        raise ServiceError(err.code, err.message, err.field)
 
     # --- liveliness -----------------------------------------------------------------
 
@@ -372,5 +406,6 @@ class Node:
                     d.undeclare()
             except Exception:  # already gone with the session
                 pass
+        self.scheduler.close()
         self._pool.shutdown(wait=False, cancel_futures=True)
         self.session.close()

@@ -1,0 +1,81 @@
+"""The Python client SDK.
+
+>>> from gateway.client import connect                      # doctest: +SKIP
+>>> with connect("tcp/127.0.0.1:7447") as robot:
+...     print(robot.state.q)                               # 20 joints, numpy, rad
+...     robot.torso.move_joint([0.0, 0.2, -0.2]).result(timeout=30)
+...     pose = robot.left_arm.pose; pose[2] += 0.05
+...     with robot.left_arm.move_line(pose) as motion:      # leaving cancels it
+...         motion.wait(timeout=30)
+...     robot.left_hand.close().wait(timeout=5)
+...     robot.call("/control/set_property", {"property_type": "SpeedRatio", "value": "0.5"})
+
+Two layers. The typed parts (:mod:`.parts`): ``left_arm``, ``right_arm``, ``both_arms``,
+``torso``, ``whole_body``, ``neck``, ``waist``, ``left_hand``/``right_hand``,
+``left_gripper``/``right_gripper``, ``base`` and ``state``. Under them the generic calls
+by catalog name (:mod:`.robot`): ``subscribe``, ``next``, ``stream``, ``publish``,
+``call``, ``send_goal``, ``action``. :func:`connect_async` gives the same for asyncio
+(:mod:`.aio`). How the client connects, watches the gateway and comes back is
+:mod:`.connection`; the exceptions are one tree (:mod:`gateway.transport.errors`), all
+importable from here.
+
+Modules: ``robot`` (Robot, connect), ``aio`` (AsyncRobot, connect_async), ``connection``
+(the health policy), ``subscription``, ``goals`` (goal handles), ``parts`` and
+``aparts`` (the typed layer), ``state`` (RobotState).
+"""
+
+from ..transport.errors import (
+    CommandError,
+    ContractMismatch,
+    EndpointUnavailable,
+    GatewayError,
+    GatewayLost,
+    GatewayNotFound,
+    GoalFailed,
+    GoalRejected,
+    GoalUnknown,
+    PayloadError,
+    ServiceError,
+    StaleState,
+    Timeout,
+)
+from .aio import AsyncRobot, connect_async
+from .aparts import AsyncMotion, AsyncReach, AsyncStream
+from .connection import ConnectionState
+from .goals import AsyncGoal, Goal
+from .parts import Motion, Reach, Stream
+from .robot import Robot, connect
+from .state import RobotState
+from .subscription import AsyncSubscription, Subscription
+
+__all__ = [
+    "AsyncGoal",
+    "AsyncMotion",
+    "AsyncReach",
+    "AsyncRobot",
+    "AsyncStream",
+    "AsyncSubscription",
+    "CommandError",
+    "ConnectionState",
+    "ContractMismatch",
+    "EndpointUnavailable",
+    "GatewayError",
+    "GatewayLost",
+    "GatewayNotFound",
+    "Goal",
+    "GoalFailed",
+    "GoalRejected",
+    "GoalUnknown",
+    "Motion",
+    "PayloadError",
+    "Reach",
+    "Robot",
+    "RobotState",
+    "ServiceError",
+    "StaleState",
+    "Stream",
+    "Subscription",
+    "Timeout",
+    "connect",
+    "connect_async",
+]

@@ -1,0 +1,323 @@
+"""The generic face of the SDK: :class:`Robot` and :func:`connect`.
+
+Every endpoint of the catalog by its name: ``subscribe``/``next``/``stream`` for what
+the robot publishes, ``publish`` for commands, ``call`` for services, ``send_goal`` and
+``action`` for actions. Names may be plain (``/feedback/joint``) or sim twins
+(``/feedback/joint_sim``): the client maps them to what the gateway serves. Messages may
+be Structs or plain dicts; either is checked against the catalog type before it is sent.
+The typed parts (``robot.left_arm`` ...) are built on these (:mod:`.parts`).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, TypeVar
+
+import msgspec
+
+from schemas import (
+    ACTIONS,
+    BY_NAME,
+    SERVICES,
+    Endpoint,
+    Event,
+    GatewayInfo,
+    GetResultResponse,
+    message_type,
+)
+
+from ..transport import DEFAULT_ENDPOINT, ActionClient, Format, Node
+from ..transport.codec import translate
+from ..transport.errors import GatewayError, GatewayLost, GatewayNotFound, Timeout
+from .connection import Connection, ConnectionState, check_contract, open_node, query_info
+from .goals import Goal
+from .parts import MOVE, Arm, Base, Feeds, Gripper, Group, Hand, Joints, Torso
+from .state import RobotState
+from .subscription import Subscription
+
+T = TypeVar("T")
+
+
+class Robot:
+    """A connection to one gateway (see :func:`connect`); a context manager."""
+
+    def __init__(
+        self,
+        node: Node,
+        info: GatewayInfo,
+        reconnect: bool = True,
+        max_state_age: float = 0.5,
+    ) -> None:
+        self.node = node
+        self.connection = Connection(node, info, reconnect)
+        self._served = {e.plain_name: e.name for e in info.endpoints}
+        self._publishers: dict[str, Any] = {}
+        self._actions: dict[str, ActionClient] = {}
+        self._subs: list[tuple[Subscription, str, type[Any]]] = []
+        self._lock = threading.Lock()
+        self.connection.on_back(self._redeclare)
+        self.connection.on_end(self._end)
+        #: How old ``robot.state`` (and the parts' feedback) may be before StaleState.
+        self.max_state_age = max_state_age
+        self._feeds = Feeds(self)
+        self.left_arm = Arm(self, "Primary")
+        self.right_arm = Arm(self, "Secondary")
+        self.both_arms = Arm(self, "BothArms")
+        self.torso = Torso(self, "Torso")
+        self.whole_body = Group(self, "WholeBody")
+        self.neck = Joints(self, ("NECK1", "NECK2"))
+        self.waist = Joints(self, ("WAIST",))
+        self.left_hand, self.right_hand = Hand(self, "left"), Hand(self, "right")
+        self.left_gripper, self.right_gripper = Gripper(self, "left"), Gripper(self, "right")
+        self.base = Base(self)
+
+    @property
+    def info(self) -> GatewayInfo:
+        """What the gateway said on ``_gateway/info`` (asked again after a restart)."""
+        return self.connection.info
+
+    @property
+    def connection_state(self) -> ConnectionState:
+        """CONNECTED, LOST (the gateway is away; the client waits for it) or CLOSED."""
+        return self.connection.state
+
+    @property
+    def state(self) -> RobotState:
+        """The controller's newest state as numpy arrays; StaleState if it is older than
+        ``max_state_age`` (the client does not act on old state)."""
+        s = self._feeds.get("/feedback/robot_server_state")
+        msg = self._feeds.latest("/feedback/robot_server_state", self.max_state_age)
+        return RobotState.of(msg, s.received_at)
+
+    def stop(self, timeout: float = 10.0) -> Any:
+        """StopMove: stop the current motion at once and drop the queue (ruling 6);
+        returns the MoveRobot Result."""
+        goal = {"type": "StopMove", "motion_group": "WholeBody"}
+        return self.action(MOVE, goal, timeout=timeout).result
+
+    def wait_connected(self, timeout: float = 10.0) -> None:
+        """Return once the gateway is there; GatewayLost after ``timeout`` seconds."""
+        self.connection.wait_connected(timeout)
+
+    def __enter__(self) -> Robot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.connection.close()
+        self.node.close()
+
+    # --- names ------------------------------------------------------------------------
+
+    def resolve(self, name: str) -> tuple[str, Endpoint]:
+        """The served name and catalog entry for a plain or twin name."""
+        e = BY_NAME.get(name)
+        if e is None:
+            raise KeyError(f"{name} is not an endpoint of the interface (see `rgw list`)")
+        if name in e.aliases:
+            return name, e
+        return self._served.get(e.name, e.served_name(self.info.names)), e  # type: ignore[arg-type]
+
+    def available(self, name: str) -> bool:
+        """Whether the gateway serves ``name`` now (its ``_gateway/info`` says so)."""
+        served, _ = self.resolve(name)
+        return any(e.name == served and e.available for e in self.info.endpoints)
+
+    @staticmethod
+    def _as(type_: type[T], msg: Any) -> T:
+        """``msg`` as ``type_``, checked; a PayloadError (a ValueError) names the field."""
+        if isinstance(msg, type_):
+            return msg
+        try:
+            return msgspec.convert(msg, type_)
+        except msgspec.ValidationError as e:
+            raise translate(e, type_) from e
+
+    # --- topics -----------------------------------------------------------------------
+
+    def subscribe(
+        self, name: str, callback: Callable[[Any], None] | None = None, keep: int = 100
+    ) -> Subscription:
+        """Messages of a topic (see :class:`Subscription`); follows the gateway across
+        restarts, even if it comes back serving other names."""
+        served, e = self.resolve(name)
+        if e.kind != "pub":
+            raise ValueError(f"{name} is a {e.kind}, not a topic the robot publishes")
+        s = Subscription(callback, keep)
+        self._declare(s, served, message_type(e))
+        with self._lock:
+            self._subs.append((s, name, message_type(e)))
+
+        def undeclare() -> None:
+            with self._lock:
+                self._subs[:] = [t for t in self._subs if t[0] is not s]
+            sub, s.sub = s.sub, None
+            if sub is not None and not self.node.closed:
+                sub.undeclare()
+
+        s._undeclare = undeclare
+        return s
+
+    def _declare(self, s: Subscription, served: str, type_: type[Any]) -> None:
+        s.sub = self.node.subscribe(served, type_, s._on)
+
+    def next(
+        self, name: str, timeout: float = 5.0, where: Callable[[Any], bool] | None = None
+    ) -> Any:
+        """The next message on a topic (that satisfies ``where``): subscribe, wait, leave."""
+        with self.subscribe(name, keep=10) as s:
+            return s.wait(timeout, where)
+
+    def stream(self, name: str, keep: int = 100) -> Iterator[Any]:
+        """Messages of a topic as they arrive, for a ``for`` loop (the oldest are dropped
+        if not consumed); leaving the loop unsubscribes."""
+        with self.subscribe(name, keep=keep) as s:
+            yield from s
+
+    def events(self, callback: Callable[[Event], None] | None = None) -> Subscription:
+        """Records of ``_gateway/events``: why a topic command was refused."""
+        s = Subscription(callback)
+        s.sub = self.node.subscribe("_gateway/events", Event, s._on)
+        return s
+
+    def publish(self, name: str, msg: Any) -> None:
+        """Send a command; it is checked here first, so a bad one raises a PayloadError
+        (a ValueError); GatewayLost at once while the gateway is away."""
+        served, e = self.resolve(name)
+        if e.kind != "sub":
+            raise ValueError(f"{name} is a {e.kind}, not a command topic")
+        msg = self._as(message_type(e), msg)
+        self.connection.check()
+        with self._lock:
+            pub = self._publishers.get(served)
+            if pub is None:
+                pub = self._publishers[served] = self.node.publisher(served, "command")
+        pub.put(msg)
+
+    # --- services and actions ---------------------------------------------------------
+
+    def _ask(self, what: str, timeout: float, fn: Callable[[float], T]) -> T:
+        """Run one request under the connection policy (see :mod:`.connection`)."""
+        deadline = time.monotonic() + timeout
+        conn = self.connection
+        conn.wait_connected(timeout)
+        epoch = conn.epoch
+        try:
+            return fn(max(0.01, deadline - time.monotonic()))
+        except Timeout:
+            # No reply: a gateway that is there and slow, or one going away (its token's
+            # end may come a moment after the query's).
+            if conn.alive() and conn.epoch == epoch:
+                conn.wait_change(epoch, min(deadline, time.monotonic() + 0.5))
+                if conn.alive() and conn.epoch == epoch:
+                    raise
+            conn.wait_change(epoch, deadline)  # the timeout runs out, or it is back
+            raise GatewayLost(
+                "lost", f"{what}: the gateway went away during the call; its outcome is unknown"
+            ) from None
+
+    def call(self, name: str, request: Any = None, timeout: float = 10.0) -> Any:
+        """Call a service; raises ServiceError (code, message, field) when it refuses."""
+        served, e = self.resolve(name)
+        if e.kind != "srv":
+            raise ValueError(f"{name} is a {e.kind}, not a service")
+        srv = SERVICES[e.type]
+        req = self._as(srv.Request, request if request is not None else {})
+        return self._ask(name, timeout, lambda t: self.node.call(served, srv, req, t))
+
+    def send_goal(
+        self,
+        name: str,
+        goal: Any,
+        on_feedback: Callable[[Any], None] | None = None,
+        timeout: float = 10.0,
+    ) -> Goal:
+        """Send an action goal and return its handle (:class:`Goal`); raises GoalRejected
+        with the reason when refused."""
+        served, e = self.resolve(name)
+        if e.kind != "act":
+            raise ValueError(f"{name} is a {e.kind}, not an action")
+        act = ACTIONS[e.type]
+        g = self._as(act.Goal, goal)
+        with self._lock:
+            client = self._actions.get(served)
+            if client is None:
+                client = self._actions[served] = ActionClient(
+                    self.node, served, act, presence=self.connection
+                )
+        return Goal(self._ask(name, timeout, lambda t: client.send_goal(g, on_feedback, t)))
+
+    def action(
+        self,
+        name: str,
+        goal: Any,
+        on_feedback: Callable[[Any], None] | None = None,
+        timeout: float | None = None,
+    ) -> GetResultResponse:
+        """Send a goal and wait for its result; Ctrl-C while waiting cancels the goal."""
+        with self.send_goal(name, goal, on_feedback) as g:
+            return g.result(timeout)
+
+    # --- the connection's hooks -------------------------------------------------------
+
+    def _redeclare(self, info: GatewayInfo) -> None:
+        """The gateway is back: follow it if it now serves other names."""
+        old = self._served
+        self._served = {e.plain_name: e.name for e in info.endpoints}
+        if old == self._served:
+            return  # Zenoh itself re-declares subscribers, publishers and queries
+        with self._lock:
+            self._publishers.clear()
+            subs = list(self._subs)
+        for s, name, type_ in subs:
+            if s.sub is not None:
+                s.sub.undeclare()
+            self._declare(s, self.resolve(name)[0], type_)
+
+    def _end(self, error: GatewayError) -> None:
+        with self._lock:
+            clients = list(self._actions.values())
+        for c in clients:
+            c.fail_all(error)
+
+
+def connect(
+    endpoint: str | Sequence[str] = DEFAULT_ENDPOINT,
+    namespace: str = "",
+    timeout: float = 10.0,
+    encoding: Format = "msgpack",
+    config_file: str | None = None,
+    reconnect: bool = True,
+    wait: float = 0.0,
+    max_state_age: float = 0.5,
+) -> Robot:
+    """Connect to a gateway and wait until it answers ``_gateway/info``.
+
+    ``endpoint`` is a Zenoh locator (or several); ``encoding`` what this client sends;
+    ``config_file`` a Zenoh configuration. A refused connection raises GatewayNotFound
+    at once (``wait`` seconds keep trying, for a gateway that is starting); no answer
+    within ``timeout`` seconds raises it too; another major contract version raises
+    ContractMismatch. ``reconnect`` follows the gateway across restarts (see
+    :mod:`.connection`); ``max_state_age`` bounds the age of ``robot.state`` (StaleState).
+    """
+    eps = [endpoint] if isinstance(endpoint, str) else list(endpoint)
+    node = open_node(eps, namespace, encoding, config_file, wait)
+    try:
+        info = query_info(node, timeout)
+        check_contract(info)
+    except Timeout:
+        node.close()
+        ns = f" in namespace {namespace!r}" if namespace else ""
+        raise GatewayNotFound(
+            "not_found",
+            f"no robot-gateway answered on {', '.join(eps)}{ns} within {timeout:g} s; "
+            "is `rgw sim` (or `rgw serve`) running there?",
+        ) from None
+    except BaseException:
+        node.close()
+        raise
+    return Robot(node, info, reconnect=reconnect, max_state_age=max_state_age)
