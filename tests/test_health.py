@@ -68,7 +68,7 @@ def test_lost_then_back_and_going_on(restartable: list[GatewayProcess], tmp_path
         # A goal waited for while the gateway is away: GatewayLost once the caller's
         # timeout runs out, with a back-off (no busy retry: little CPU meanwhile).
         t, cpu = time.monotonic(), time.process_time()
-        with pytest.raises(GatewayLost, match="1.5 s"):
+        with pytest.raises(GatewayLost, match=r"1\.5 s"):
             robot.call("/map_manager/get_map_list", timeout=1.5)
         assert 1.4 < time.monotonic() - t < 3.0
         assert time.process_time() - cpu < 0.3
@@ -127,7 +127,7 @@ def test_contract_major_mismatch_is_a_clear_error() -> None:
         fake.queryable("_gateway/info", lambda q, _p, fmt: fake.reply(q, info, fmt))
         fake.declare_token("_gateway/alive")
         t = time.monotonic()
-        with pytest.raises(ContractMismatch, match="contract 2.0") as exc:
+        with pytest.raises(ContractMismatch, match=r"contract 2\.0") as exc:
             connect(locator(port), timeout=5)
         assert exc.value.field == "contract_version" and time.monotonic() - t < 3
         minor = S.GatewayInfo(contract_version=f"{S.CONTRACT_VERSION.split('.')[0]}.99")
@@ -148,7 +148,7 @@ def test_state_older_than_the_bound_is_refused(tmp_path: Path) -> None:
         assert robot.left_arm.q.shape == (7,)
         gw.close()  # no more state
         assert wait_until(lambda: robot is not None and _stale(robot), 5)
-        with pytest.raises(StaleState, match="over the 0.3 s bound"):
+        with pytest.raises(StaleState, match=r"over the 0\.3 s bound"):
             _ = robot.left_arm.pose
     finally:
         gw.close()
