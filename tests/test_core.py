@@ -11,6 +11,7 @@ import math
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from backends.pinocchio import PinocchioBackend, PinocchioPlant, PlantError
 from gateway.client import Robot, connect
 from gateway.control.kinematics import ARM_IDX
 from gateway.server import Gateway
+from schemas import STATUS_ABORTED, STATUS_CANCELED, STATUS_SUCCEEDED
 
 from .conftest import free_port, locator, wait_until
 from .sim_helpers import HOME_Q, move, prop, sim_wait
@@ -126,3 +128,42 @@ def test_the_plant_checks_its_arguments() -> None:
         PinocchioPlant(model, HOME_Q[:5])
     with pytest.raises(PlantError, match="within the joints' ranges"):
         PinocchioPlant(model, HOME_Q + 10.0)
+
+
+def test_goal_outcomes_follow_ruling_22(pin_robot: tuple[PinocchioBackend, Robot]) -> None:
+    """SUCCEEDED only with success = true; a refused, stopped or dropped motion ends
+    ABORTED with the reason; a cancel ends CANCELED and its last feedback says so."""
+    backend, robot = pin_robot
+    goal = {"type": "MoveJoint", "motion_group": "Primary"}
+    ok = robot.action("/control/move_robot", {**goal, "target": HOME_Q[LEFT].tolist()})
+    assert ok.status == STATUS_SUCCEEDED and ok.result.success
+    beyond = (HOME_Q[LEFT] + np.array([0, 0, 0, 2.0, 0, 0, 0])).tolist()  # J4 out of range
+    refused = robot.action("/control/move_robot", {**goal, "target": beyond})
+    assert refused.status == STATUS_ABORTED and not refused.result.success
+    assert "LEFT_J4" in refused.result.message
+    assert prop(robot, "SpeedRatio", "0.2").success
+    far = robot.send_goal("/control/move_robot", {**goal, "target": left_offset(0.8)})
+    queued = robot.send_goal("/control/move_robot", {**goal, "target": HOME_Q[LEFT].tolist()})
+    wait_until(lambda: backend.controller.active is not None, timeout=10)
+    stop = robot.action("/control/move_robot", {"type": "StopMove", "motion_group": "WholeBody"})
+    assert stop.status == STATUS_SUCCEEDED
+    for g in (far, queued):
+        r = g.result(timeout=30)
+        assert r.status == STATUS_ABORTED and "StopMove" in r.result.message
+    fb: list[Any] = []
+    canceled = robot.send_goal(
+        "/control/move_robot", {**goal, "target": left_offset(0.8)}, on_feedback=fb.append
+    )
+    wait_until(lambda: backend.controller.active is not None, timeout=10)
+    canceled.cancel()
+    r = canceled.result(timeout=30)
+    assert r.status == STATUS_CANCELED and not r.result.success
+    assert wait_until(lambda: bool(fb) and fb[-1].state == "canceled", timeout=5)
+    assert prop(robot, "SpeedRatio", "1.0").success
+    assert move(robot, "MoveJoint", "Primary", HOME_Q[LEFT].tolist()).success
+
+
+def left_offset(d: float) -> list[float]:
+    x = HOME_Q[LEFT].copy()
+    x[0] += d
+    return x.tolist()

@@ -231,7 +231,9 @@ class ActionServer:
         if handle.is_active:
             if result is None:
                 result = self.action.Result()
-            self._finish(handle, STATUS_SUCCEEDED, result)
+            # ruling 22: a result with success = false ends ABORTED, never SUCCEEDED
+            ok = getattr(result, "success", True) is not False
+            self._finish(handle, STATUS_SUCCEEDED if ok else STATUS_ABORTED, result)
 
     def _on_cancel_goal(self, query: zenoh.Query, payload: bytes, fmt: Format) -> None:
         try:
