@@ -51,8 +51,9 @@ class HandState(Lenient):
 @message("robot_interfaces/msg/HandCommand")
 class HandCommand(Strict):
     """``/control/hand/*``: any subset of the six joints in any order (names with or
-    without the space, any case); ``mode`` 0 position ``value`` in [0, 100] %, 1 velocity
-    in [-100, 100] %, 2 current in [-100, 100] %; one value per name."""
+    without the space, any case); an empty ``name`` means the six joints in feedback
+    order (the document's default); ``mode`` 0 position ``value`` in [0, 100] %,
+    1 velocity in [-100, 100] %, 2 current in [-100, 100] %; one value per name."""
 
     header: Header = msgspec.field(default_factory=Header)
     name: list[str] = msgspec.field(default_factory=list)
@@ -60,6 +61,8 @@ class HandCommand(Strict):
     value: list[float] = msgspec.field(default_factory=list)
 
     def __post_init__(self) -> None:
+        if not self.name:  # the document: name defaults to the six joints
+            self.name = list(HAND_JOINTS)
         check_names("name", self.name, canonical_hand_joint, HAND_JOINTS, "hand joint")
         check_enum("mode", self.mode, tuple(HAND_MODES))
         check_one_per_name("value", self.value, self.name)

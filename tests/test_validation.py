@@ -590,3 +590,16 @@ def test_property_values_parse() -> None:
 def test_hand_names_accept_both_spellings() -> None:
     cmd = S.HandCommand(name=["thumbmcp", "Index Mcp", "LITTLEMCP"], mode=0, value=[1, 2, 3])
     assert cmd.canonical_names() == ["THUMB MCP", "INDEX MCP", "LITTLE MCP"]
+
+
+def test_a_hand_command_without_names_addresses_the_six_joints() -> None:
+    """The document: ``name`` defaults to the six joints; ``value`` then has six entries."""
+    cmd = CODEC.decode(
+        CODEC.encode({"mode": 0, "value": [10, 20, 30, 40, 50, 60]}, "json"),
+        S.HandCommand,
+        "json",
+    )
+    assert cmd.canonical_names() == list(S.HAND_JOINTS)
+    with pytest.raises(PayloadError) as exc:
+        CODEC.decode(CODEC.encode({"mode": 0, "value": [10, 20]}, "json"), S.HandCommand, "json")
+    assert exc.value.code == "bad_length" and exc.value.field == "value"
