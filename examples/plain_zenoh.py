@@ -1,10 +1,16 @@
-"""Talk to robot-gateway with plain zenoh and JSON: no project import at all.
+"""Talk to robot-gateway with plain zenoh: no project import at all.
 
     python examples/plain_zenoh.py [tcp/127.0.0.1:7447]
 
 What any language does: query ``_gateway/info``, call a service (a bad request gets
 ``reply_err`` with ``{code, message, field}``), send an action goal, follow its
 feedback, and wait for its result with ``get_result``.
+
+Requests are sent as JSON (``application/json``); the gateway answers a query in the
+encoding its selector asks for (``?encoding=json``) or that the request came in, but it
+*publishes* in its own encoding, MessagePack by default (``rgw sim``), JSON with
+``--encoding json``. So every sample and reply is decoded by the encoding it carries:
+``msgpack`` for ``application/msgpack``, ``json`` for ``application/json``.
 """
 
 import json
@@ -12,10 +18,22 @@ import sys
 import threading
 import uuid
 
+import msgpack
 import zenoh
 
 LOCATOR = sys.argv[1] if len(sys.argv) > 1 else "tcp/127.0.0.1:7447"
 JSON = zenoh.Encoding("application/json")
+
+
+def decode(payload: zenoh.ZBytes, encoding: zenoh.Encoding) -> object:
+    """A payload by its encoding: MessagePack or JSON."""
+    body = payload.to_bytes()
+    mime = str(encoding).split(";")[0]
+    if mime == "application/msgpack":
+        return msgpack.unpackb(body)
+    if mime == "application/json":
+        return json.loads(body)
+    raise ValueError(f"unexpected encoding {mime!r}")
 
 
 def config() -> zenoh.Config:
@@ -34,8 +52,8 @@ def query(session: zenoh.Session, key: str, body: object | None = None, timeout:
         selector, payload=payload, encoding=JSON if payload else None, timeout=timeout
     ):
         if reply.ok is not None:
-            return "ok", json.loads(reply.ok.payload.to_bytes())
-        return "err", json.loads(reply.err.payload.to_bytes())
+            return "ok", decode(reply.ok.payload, reply.ok.encoding)
+        return "err", decode(reply.err.payload, reply.err.encoding)
     raise TimeoutError(f"no reply from {key}")
 
 
@@ -44,7 +62,8 @@ def main() -> None:
         kind, info = query(session, "_gateway/info")
         print(
             f"gateway {info['version']} (contract {info['contract_version']}), backend "
-            f"{info['backend']}, {len(info['endpoints'])} endpoints"
+            f"{info['backend']}, {len(info['endpoints'])} endpoints, publishes "
+            f"{info['encoding']}"
         )
 
         kind, reply = query(session, "mapping_node/set_map_name", {"map_name": "../../etc"})
@@ -55,7 +74,7 @@ def main() -> None:
         action = "supervisor/change_system_mode"
 
         def on_feedback(sample: zenoh.Sample) -> None:
-            msg = json.loads(sample.payload.to_bytes())
+            msg = decode(sample.payload, sample.encoding)  # MessagePack from `rgw sim`
             if msg["goal_id"] == goal_id:
                 fb = msg["feedback"]
                 print(f"feedback {fb['progress']:5.1f} % {fb['status']}")

@@ -26,13 +26,13 @@ def run(script: str, *args: str) -> str:
 
 
 def test_plain_zenoh(tmp_path: Path) -> None:
-    gp = GatewayProcess(free_port(), tmp_path, "--encoding", "json")
+    gp = GatewayProcess(free_port(), tmp_path)  # publishes MessagePack, as `rgw sim` does
     try:
         gp.wait_ready()
         out = run("plain_zenoh.py", gp.locator)
     finally:
         gp.stop()
-    assert "contract 1.0" in out
+    assert "contract 1.0" in out and "publishes application/msgpack" in out
     assert "set_map_name('../../etc') -> err" in out and "'field': 'map_name'" in out
     assert "send_goal -> accepted=True" in out
     assert "feedback 100.0 % in MAPPING" in out
