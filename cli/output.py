@@ -84,10 +84,12 @@ class Printer:
 
     def dumps(self, obj: Any) -> str:
         value = select(builtins(obj), self.field)
+        if self.field and isinstance(value, str):
+            return value  # as `ros2 topic echo --field` and `jq -r`: the text itself
         if self.jsonl:
             return json.dumps(value, ensure_ascii=False, separators=(",", ":"))
         if self.field and not isinstance(value, (dict, list)):
-            return str(value)
+            return json.dumps(value)
         return json.dumps(value, indent=2, ensure_ascii=False)
 
     def emit(self, obj: Any) -> None:
