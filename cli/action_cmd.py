@@ -144,8 +144,7 @@ class View:
 
 
 def cmd_action(args: argparse.Namespace) -> int:
-    from gateway.client import ServiceError
-    from gateway.transport import GoalRejected  # TODO: gateway.client once sdk exports it
+    from gateway.client import GoalRejected, ServiceError
 
     e = names.endpoint(args.name, ("act",))
     act = ACTIONS[e.type]

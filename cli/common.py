@@ -143,7 +143,7 @@ def timeout_of(args: argparse.Namespace) -> float:
 
 def connect(args: argparse.Namespace) -> Robot:
     """The SDK's connection, after a fast probe; failures are one plain line."""
-    from gateway.client import GatewayNotFound
+    from gateway.client import ContractMismatch, GatewayNotFound
     from gateway.client import connect as sdk_connect
 
     locs = locators(args)
@@ -157,6 +157,8 @@ def connect(args: argparse.Namespace) -> Robot:
             timeout=max(0.5, timeout - (time.monotonic() - t0)),
             config_file=args.zenoh_config,
         )
+    except ContractMismatch as e:
+        raise CliError(f"{e.message}; use an rgw of the gateway's version", NO_GATEWAY) from None
     except GatewayNotFound:
         ns = f" in namespace {args.namespace!r}" if args.namespace else ""
         raise CliError(

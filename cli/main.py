@@ -23,7 +23,17 @@ from . import (
     top,
 )
 from .catalog_cmds import all_types as all_types  # used by the schema tests
-from .exitcodes import NO_GATEWAY, OK, TIMEOUT, CliError, epilog
+from .exitcodes import (
+    FAILED,
+    NO_GATEWAY,
+    OK,
+    REJECTED,
+    TIMEOUT,
+    UNAVAILABLE,
+    USAGE,
+    CliError,
+    epilog,
+)
 
 #: The modules that register subcommands, in the order ``--help`` lists them.
 MODULES = (
@@ -103,12 +113,41 @@ def main(argv: list[str] | None = None) -> int:
         return OK
     except KeyboardInterrupt:
         return 130
-    except ConnectionError as e:
-        print(f"rgw {args.command}: {e}", file=sys.stderr)
+    except Exception as e:
+        status = exit_status(e)
+        if status is None:
+            raise
+        print(f"rgw {args.command}: {getattr(e, 'message', None) or e}", file=sys.stderr)
+        return status
+
+
+def exit_status(e: BaseException) -> int | None:
+    """The exit status of an SDK error that reached the top (None: a bug, let it show)."""
+    from gateway.client import (
+        EndpointUnavailable,
+        GatewayError,
+        GoalRejected,
+        PayloadError,
+        ServiceError,
+    )
+
+    from .client_cmds import error_code
+
+    if isinstance(e, ServiceError):
+        return error_code(e.code)
+    if isinstance(e, GoalRejected):
+        return REJECTED
+    if isinstance(e, EndpointUnavailable):
+        return UNAVAILABLE
+    if isinstance(e, (PayloadError, ValueError)) and isinstance(e, GatewayError):
+        return USAGE
+    if isinstance(e, ConnectionError):  # GatewayNotFound, GatewayLost
         return NO_GATEWAY
-    except TimeoutError as e:
-        print(f"rgw {args.command}: {e}", file=sys.stderr)
+    if isinstance(e, TimeoutError):
         return TIMEOUT
+    if isinstance(e, GatewayError):
+        return FAILED
+    return None
 
 
 if __name__ == "__main__":
