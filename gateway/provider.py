@@ -29,7 +29,7 @@ class Unavailable(CommandError):
     """The endpoint exists in the interface but this provider cannot serve it now."""
 
     def __init__(self, rule: str) -> None:
-        super().__init__("", rule, "unavailable")
+        super().__init__("unavailable", rule)
 
 
 class Hub(Protocol):

@@ -54,14 +54,15 @@ class GatewayError(Exception):
 
 
 class CommandError(GatewayError, ValueError):
-    """A command or request broke a rule of the interface.
+    """A command or request broke a rule of the interface: ``CommandError(code, rule,
+    field)``, the order of every error of the project.
 
-    ``field`` is the dotted path of the offending field (``target``,
-    ``pose.orientation``, ``position[3]``); ``rule`` the rule it broke; ``code`` is a
-    short machine-readable word; ``message`` is ``"field: rule"``.
+    ``code`` is a short machine-readable word (``out_of_range``); ``rule`` the rule it
+    broke; ``field`` the dotted path of the offending field (``target``,
+    ``pose.orientation``, ``position[3]``); ``message`` is ``"field: rule"``.
     """
 
-    def __init__(self, field: str, rule: str, code: str = "invalid_value") -> None:
+    def __init__(self, code: str, rule: str, field: str = "") -> None:
         super().__init__(code, f"{field}: {rule}" if field else rule, field)
         self.rule = rule
 
@@ -77,12 +78,12 @@ class Lenient(msgspec.Struct, kw_only=True):
 def check_finite(field: str, values: Iterable[float]) -> None:
     for i, v in enumerate(values):
         if not math.isfinite(v):
-            raise CommandError(f"{field}[{i}]", f"must be a finite number, got {v}", "not_finite")
+            raise CommandError("not_finite", f"must be a finite number, got {v}", f"{field}[{i}]")
 
 
 def check_finite_scalar(field: str, value: float) -> None:
     if not math.isfinite(value):
-        raise CommandError(field, f"must be a finite number, got {value}", "not_finite")
+        raise CommandError("not_finite", f"must be a finite number, got {value}", field)
 
 
 def check_range(field: str, values: Sequence[float], lo: float, hi: float, unit: str = "") -> None:
@@ -91,7 +92,7 @@ def check_range(field: str, values: Sequence[float], lo: float, hi: float, unit:
         if not lo <= v <= hi:
             u = f" {unit}" if unit else ""
             raise CommandError(
-                f"{field}[{i}]", f"{v}{u} is out of range [{lo:g}, {hi:g}]{u}", "out_of_range"
+                "out_of_range", f"{v}{u} is out of range [{lo:g}, {hi:g}]{u}", f"{field}[{i}]"
             )
 
 
@@ -99,14 +100,14 @@ def check_scalar_range(field: str, value: float, lo: float, hi: float, unit: str
     check_finite_scalar(field, value)
     if not lo <= value <= hi:
         u = f" {unit}" if unit else ""
-        raise CommandError(field, f"{value}{u} is out of range [{lo:g}, {hi:g}]{u}", "out_of_range")
+        raise CommandError("out_of_range", f"{value}{u} is out of range [{lo:g}, {hi:g}]{u}", field)
 
 
 def check_length(field: str, values: Sequence[object], allowed: Iterable[int], why: str) -> None:
     allowed = tuple(allowed)
     if len(values) not in allowed:
         want = " or ".join(str(n) for n in allowed)
-        raise CommandError(field, f"{why} needs {want} values, got {len(values)}", "bad_length")
+        raise CommandError("bad_length", f"{why} needs {want} values, got {len(values)}", field)
 
 
 def check_unit_quaternion(field: str, q: Sequence[float]) -> None:
@@ -115,16 +116,16 @@ def check_unit_quaternion(field: str, q: Sequence[float]) -> None:
     norm = math.sqrt(sum(c * c for c in q))
     if abs(norm - 1.0) > QUAT_TOLERANCE:
         raise CommandError(
-            field,
-            f"quaternion must have unit norm (within {QUAT_TOLERANCE:g}), got norm {norm:.6g}",
             "not_unit_quaternion",
+            f"quaternion must have unit norm (within {QUAT_TOLERANCE:g}), got norm {norm:.6g}",
+            field,
         )
 
 
 def check_enum(field: str, value: object, allowed: Sequence[object]) -> None:
     if value not in allowed:
         options = ", ".join(repr(a) for a in allowed)
-        raise CommandError(field, f"{value!r} is not one of {options}", "bad_enum")
+        raise CommandError("bad_enum", f"{value!r} is not one of {options}", field)
 
 
 def check_names(
@@ -136,18 +137,18 @@ def check_names(
 ) -> list[str]:
     """A non-empty list of distinct known names (as ``canonical`` spells them)."""
     if not names:
-        raise CommandError(field, f"must list at least one {what}", "bad_length")
+        raise CommandError("bad_length", f"must list at least one {what}", field)
     out: list[str] = []
     for i, n in enumerate(names):
         c = canonical(n)
         if c is None:
             raise CommandError(
-                f"{field}[{i}]",
-                f"unknown {what} {n!r}; {what}s are {', '.join(known)}",
                 "unknown_name",
+                f"unknown {what} {n!r}; {what}s are {', '.join(known)}",
+                f"{field}[{i}]",
             )
         if c in out:
-            raise CommandError(f"{field}[{i}]", f"{what} {c!r} is listed twice", "duplicate")
+            raise CommandError("duplicate", f"{what} {c!r} is listed twice", f"{field}[{i}]")
         out.append(c)
     return out
 
@@ -155,7 +156,7 @@ def check_names(
 def check_one_per_name(field: str, values: Sequence[float], names: Sequence[str]) -> None:
     if len(values) != len(names):
         raise CommandError(
-            field, f"needs one value per name ({len(names)}), got {len(values)}", "bad_length"
+            "bad_length", f"needs one value per name ({len(names)}), got {len(values)}", field
         )
 
 

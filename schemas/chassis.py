@@ -44,7 +44,7 @@ class VelocityCommand(Twist):
             check_finite_scalar(f, v)
             if v != 0.0:
                 raise CommandError(
-                    f, "must be 0: the base takes linear.x and angular.z only", "not_allowed"
+                    "not_allowed", "must be 0: the base takes linear.x and angular.z only", f
                 )
 
 
@@ -87,12 +87,12 @@ def check_planar_pose(field: str, pose: Pose) -> None:
     check_pose(field, pose)
     if pose.position.z != 0.0:
         raise CommandError(
-            f"{field}.position.z", "must be 0: the base moves on the floor", "not_allowed"
+            "not_allowed", "must be 0: the base moves on the floor", f"{field}.position.z"
         )
     q = pose.orientation
     if abs(q.x) > 1e-3 or abs(q.y) > 1e-3:
         raise CommandError(
-            f"{field}.orientation", "must be a rotation about z only (x = y = 0)", "not_allowed"
+            "not_allowed", "must be a rotation about z only (x = y = 0)", f"{field}.orientation"
         )
 
 
@@ -104,9 +104,9 @@ class NavGoal(PoseStamped):
     def __post_init__(self) -> None:
         if self.header.frame_id not in ("", "map"):
             raise CommandError(
-                "header.frame_id",
-                f'goals are in the map frame ("map" or ""), got {self.header.frame_id!r}',
                 "bad_value",
+                f'goals are in the map frame ("map" or ""), got {self.header.frame_id!r}',
+                "header.frame_id",
             )
         check_planar_pose("pose", self.pose)
 

@@ -98,12 +98,12 @@ class GripperCommand(Strict):
         for i, n in enumerate(self.name):
             if n.strip().upper() != "FINGER":
                 raise CommandError(
-                    f"name[{i}]", f'a gripper has one joint "FINGER", got {n!r}', "unknown_name"
+                    "unknown_name", f'a gripper has one joint "FINGER", got {n!r}', f"name[{i}]"
                 )
         if len(self.name) > 1:
-            raise CommandError("name", 'a gripper has one joint "FINGER"', "bad_length")
+            raise CommandError("bad_length", 'a gripper has one joint "FINGER"', "name")
         if len(self.position) != 1:
             raise CommandError(
-                "position", f"needs one closure value, got {len(self.position)}", "bad_length"
+                "bad_length", f"needs one closure value, got {len(self.position)}", "position"
             )
         check_range("position", self.position, 0.0, 100.0, "%")

@@ -45,9 +45,9 @@ class JointPositionCommand(JointState):
         for i, v in enumerate(self.position):
             if not POSITION_RANGE[0] <= v <= POSITION_RANGE[1]:
                 raise CommandError(
-                    f"position[{i}]", f"{v} rad is out of range [-pi, pi] rad", "out_of_range"
+                    "out_of_range", f"{v} rad is out of range [-pi, pi] rad", f"position[{i}]"
                 )
         if self.velocity:
-            raise CommandError("velocity", "must be empty: position control only", "not_allowed")
+            raise CommandError("not_allowed", "must be empty: position control only", "velocity")
         if self.effort:
-            raise CommandError("effort", "must be empty: position control only", "not_allowed")
+            raise CommandError("not_allowed", "must be empty: position control only", "effort")

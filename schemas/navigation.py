@@ -20,14 +20,14 @@ def check_map_name(field: str, name: str) -> None:
     """Map names are non-empty, at most 64 characters, letters, digits and underscore
     only: so a name is always a plain file name and cannot leave the map folder."""
     if not name:
-        raise CommandError(field, "must not be empty", "bad_value")
+        raise CommandError("bad_value", "must not be empty", field)
     if len(name) > MAP_NAME_MAX:
         raise CommandError(
-            field, f"must be at most {MAP_NAME_MAX} characters, got {len(name)}", "bad_value"
+            "bad_value", f"must be at most {MAP_NAME_MAX} characters, got {len(name)}", field
         )
     if not MAP_NAME_RE.fullmatch(name):
         raise CommandError(
-            field, f"{name!r} may contain only letters, digits and underscore", "bad_value"
+            "bad_value", f"{name!r} may contain only letters, digits and underscore", field
         )
 
 

@@ -36,7 +36,7 @@ GOAL_ID_RE: Final = re.compile(r"[0-9a-f]{32}")
 def check_goal_id(field: str, goal_id: str) -> None:
     if not GOAL_ID_RE.fullmatch(goal_id):
         raise CommandError(
-            field, f"must be 32 lowercase hex characters (a UUID), got {goal_id!r}", "bad_value"
+            "bad_value", f"must be 32 lowercase hex characters (a UUID), got {goal_id!r}", field
         )
 
 

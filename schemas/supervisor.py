@@ -51,9 +51,9 @@ class ChangeSystemMode_Goal(Strict):
         check_enum("target_mode.mode", m.mode, TARGET_MODES)
         if m.mode_name not in ("", SYSTEM_MODES[m.mode]):
             raise CommandError(
-                "target_mode.mode_name",
-                f"mode {m.mode} is named {SYSTEM_MODES[m.mode]!r}, got {m.mode_name!r}",
                 "bad_value",
+                f"mode {m.mode} is named {SYSTEM_MODES[m.mode]!r}, got {m.mode_name!r}",
+                "target_mode.mode_name",
             )
 
 

@@ -49,23 +49,23 @@ def _floats(value: str) -> list[float]:
         try:
             out.append(float(p))
         except ValueError:
-            raise CommandError("value", f"item {i} ({p!r}) is not a number", "wrong_type") from None
+            raise CommandError("wrong_type", f"item {i} ({p!r}) is not a number", "value") from None
     return out
 
 
 def _one_float(value: str, what: str) -> float:
     xs = _floats(value)
     if len(xs) != 1:
-        raise CommandError("value", f"{what} takes one number, got {len(xs)}", "bad_length")
+        raise CommandError("bad_length", f"{what} takes one number, got {len(xs)}", "value")
     if not math.isfinite(xs[0]):
-        raise CommandError("value", f"must be a finite number, got {xs[0]}", "not_finite")
+        raise CommandError("not_finite", f"must be a finite number, got {xs[0]}", "value")
     return xs[0]
 
 
 def _in_range(x: float, lo: float, hi: float, what: str) -> float:
     if not lo <= x <= hi:
         raise CommandError(
-            "value", f"{what} {x:g} is out of range [{lo:g}, {hi:g}]", "out_of_range"
+            "out_of_range", f"{what} {x:g} is out of range [{lo:g}, {hi:g}]", "value"
         )
     return x
 
@@ -73,7 +73,7 @@ def _in_range(x: float, lo: float, hi: float, what: str) -> float:
 def _flag(value: str, what: str) -> bool:
     v = value.strip()
     if v not in ("0", "1"):
-        raise CommandError("value", f'{what} takes "1" or "0", got {value!r}', "bad_enum")
+        raise CommandError("bad_enum", f'{what} takes "1" or "0", got {value!r}', "value")
     return v == "1"
 
 
@@ -81,14 +81,14 @@ def _gains(value: str, what: str, unit: str) -> tuple[float, ...]:
     xs = _floats(value)
     if len(xs) not in (1, 14):
         raise CommandError(
-            "value",
-            f"{what} takes one value or 14 (both arms, left then right), got {len(xs)}",
             "bad_length",
+            f"{what} takes one value or 14 (both arms, left then right), got {len(xs)}",
+            "value",
         )
     for i, x in enumerate(xs):
         if not math.isfinite(x) or x < 0:
             raise CommandError(
-                "value", f"{what} item {i} must be finite and >= 0 {unit}, got {x}", "out_of_range"
+                "out_of_range", f"{what} item {i} must be finite and >= 0 {unit}, got {x}", "value"
             )
     return tuple(xs)
 
@@ -110,9 +110,9 @@ def parse_property(property_type: str, value: str) -> PropertyValue:
         xs = _floats(value)
         if len(xs) != 7:
             raise CommandError(
-                "value",
-                f'{property_type} takes "x, y, z, qw, qx, qy, qz" (7 numbers), got {len(xs)}',
                 "bad_length",
+                f'{property_type} takes "x, y, z, qw, qx, qy, qz" (7 numbers), got {len(xs)}',
+                "value",
             )
         check_finite("value", xs)
         check_unit_quaternion("value", xs[3:])
@@ -121,7 +121,7 @@ def parse_property(property_type: str, value: str) -> PropertyValue:
     if property_type == "ClearError":
         if value.strip():
             raise CommandError(
-                "value", f"ClearError takes an empty string, got {value!r}", "bad_value"
+                "bad_value", f"ClearError takes an empty string, got {value!r}", "value"
             )
         return None
     if property_type in ("EnableDrag", "EnableSleep"):
@@ -130,10 +130,10 @@ def parse_property(property_type: str, value: str) -> PropertyValue:
         x = _one_float(value, "SwitchRunMode")
         if x not in (0.0, 1.0, 2.0, 3.0):
             raise CommandError(
-                "value",
+                "bad_enum",
                 "SwitchRunMode takes 0 (position), 1 (joint impedance), 2 (drag) or "
                 f"3 (Cartesian impedance), got {value!r}",
-                "bad_enum",
+                "value",
             )
         return int(x)
     if property_type == "JointStiffness":
@@ -143,12 +143,12 @@ def parse_property(property_type: str, value: str) -> PropertyValue:
     if property_type == "CartStiffness":
         x = _one_float(value, "CartStiffness")
         if x < 0:
-            raise CommandError("value", f"CartStiffness must be >= 0, got {x:g}", "out_of_range")
+            raise CommandError("out_of_range", f"CartStiffness must be >= 0, got {x:g}", "value")
         return x
     # CartDampingRatio
     x = _one_float(value, "CartDampingRatio")
     if x < 0:
-        raise CommandError("value", f"CartDampingRatio must be >= 0, got {x:g}", "out_of_range")
+        raise CommandError("out_of_range", f"CartDampingRatio must be >= 0, got {x:g}", "value")
     return x
 
 
@@ -197,7 +197,7 @@ def check_joint_target(field: str, values: list[float]) -> None:
     for i, v in enumerate(values):
         if not -PI <= v <= PI:
             raise CommandError(
-                f"{field}[{i}]", f"{v} rad is out of range [-pi, pi] rad", "out_of_range"
+                "out_of_range", f"{v} rad is out of range [-pi, pi] rad", f"{field}[{i}]"
             )
 
 
@@ -228,9 +228,9 @@ class MoveRobot_Goal(Strict):
         elif t == "MoveLine":
             if g not in LINE_LENGTHS:
                 raise CommandError(
-                    "motion_group",
-                    f"MoveLine takes Primary, Secondary, BothArms or Torso, got {g!r}",
                     "bad_enum",
+                    f"MoveLine takes Primary, Secondary, BothArms or Torso, got {g!r}",
+                    "motion_group",
                 )
             check_length("target", self.target, (LINE_LENGTHS[g],), f"MoveLine on {g}")
             if g == "Torso":
@@ -240,12 +240,12 @@ class MoveRobot_Goal(Strict):
         else:
             if t == "StartEEPoseStreaming" and g not in EE_STREAM_LENGTHS:
                 raise CommandError(
-                    "motion_group",
-                    f"StartEEPoseStreaming takes Primary, Secondary or BothArms, got {g!r}",
                     "bad_enum",
+                    f"StartEEPoseStreaming takes Primary, Secondary or BothArms, got {g!r}",
+                    "motion_group",
                 )
             if self.target:
-                raise CommandError("target", f"must be empty for {t}", "bad_length")
+                raise CommandError("bad_length", f"must be empty for {t}", "target")
 
 
 class MoveRobot_Result(Lenient):
@@ -326,7 +326,7 @@ class StreamingCommand(Strict):
     def __post_init__(self) -> None:
         if self.request_id < 1:
             raise CommandError(
-                "request_id", "must be the id returned by Start*Streaming (>= 1)", "out_of_range"
+                "out_of_range", "must be the id returned by Start*Streaming (>= 1)", "request_id"
             )
         if not (self.streaming_finished and not self.position):
             check_length("position", self.position, STREAM_LENGTHS, "a streaming frame")

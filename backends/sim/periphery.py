@@ -108,9 +108,9 @@ class Periphery:
         fitted = self.tools[side]
         if kind != fitted:
             raise CommandError(
-                "",
-                f"the {side} arm carries a {fitted}, not a {kind} (rgw sim --end-effector)",
                 "not_fitted",
+                f"the {side} arm carries a {fitted}, not a {kind} (rgw sim --end-effector)",
+                "",
             )
         if kind == "hand":
             self.hands[side].command(msg.canonical_names(), msg.mode, msg.value)

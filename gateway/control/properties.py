@@ -46,7 +46,7 @@ def _safe_level(ctl: Controller, value: float) -> str:
 def _tcp(side: str, prop: str) -> Callable[[Controller, tuple[float, ...]], str]:
     def apply(ctl: Controller, value: tuple[float, ...]) -> str:
         if ctl.goals.busy():
-            raise CommandError("value", f"{prop} cannot change while a motion runs", "busy")
+            raise CommandError("busy", f"{prop} cannot change while a motion runs", "value")
         ctl.post(SetTcp(side, tuple(value)))
         return f"{side} tool frame set"
 
@@ -60,7 +60,7 @@ def _clear_error(ctl: Controller, value: None) -> str:
 
 def _refuse_drag_in_error(ctl: Controller) -> None:
     if ctl.status == Status.ERROR:
-        raise CommandError("value", "drag refused: the robot is in Error", "robot_error")
+        raise CommandError("robot_error", "drag refused: the robot is in Error", "value")
 
 
 def _enable_drag(ctl: Controller, value: bool) -> str:
@@ -126,5 +126,5 @@ def apply_property(ctl: Controller, prop: str, value: Any) -> str:
     """Apply one parsed property; returns the reply's message or raises CommandError."""
     handler = HANDLERS.get(prop)
     if handler is None:
-        raise CommandError("property_type", f"unknown property {prop!r}", "bad_enum")
+        raise CommandError("bad_enum", f"unknown property {prop!r}", "property_type")
     return handler(ctl, value)

@@ -32,19 +32,19 @@ def check_ready(ctl: Controller, what: str) -> None:
     """A motion is refused in Error, asleep and in drag mode."""
     if ctl.status == Status.ERROR:
         raise CommandError(
-            "",
-            f"{what} refused: the robot is in Error ({ctl.error}); set_property ClearError first",
             "robot_error",
+            f"{what} refused: the robot is in Error ({ctl.error}); set_property ClearError first",
+            "",
         )
     if ctl.mode == RunMode.SLEEP:
         raise CommandError(
-            "", f'{what} refused: the robot sleeps (EnableSleep "0" wakes it)', "robot_asleep"
+            "robot_asleep", f'{what} refused: the robot sleeps (EnableSleep "0" wakes it)', ""
         )
     if ctl.mode == RunMode.DRAG:
         raise CommandError(
-            "",
-            f'{what} refused: the robot is in drag mode (EnableDrag "0" first)',
             "robot_in_drag",
+            f'{what} refused: the robot is in drag mode (EnableDrag "0" first)',
+            "",
         )
 
 
@@ -53,10 +53,10 @@ def check_targets(lim: Limits, idx: np.ndarray, values: np.ndarray) -> None:
     for k, j in enumerate(idx):
         if not lim.lower[j] <= values[k] <= lim.upper[j]:
             raise CommandError(
-                f"position[{k}]",
+                "out_of_range",
                 f"{values[k]:.4f} rad is beyond {JOINT_NAMES[j]}'s limits "
                 f"[{lim.lower[j]:.3f}, {lim.upper[j]:.3f}] rad",
-                "out_of_range",
+                f"position[{k}]",
             )
 
 
@@ -69,7 +69,7 @@ def joint_command(ctl: Controller, names: list[str], positions: list[float]) -> 
     rid = ctl.goals.busy_with()
     if rid is not None:
         raise CommandError(
-            "", f"joint_position refused: motion {rid} is running (StopMove first)", "busy"
+            "busy", f"joint_position refused: motion {rid} is running (StopMove first)", ""
         )
     return cmd.TrackJoints(idx, target)
 
@@ -82,20 +82,20 @@ def stream_command(
         s = ctl.goals.active
     if not isinstance(s, Stream) or s.closed:
         raise CommandError(
-            "request_id", f"no stream is open (got request_id {request_id})", "no_stream"
+            "no_stream", f"no stream is open (got request_id {request_id})", "request_id"
         )
     if request_id != s.request_id:
         raise CommandError(
-            "request_id", f"the open stream is {s.request_id}, got {request_id}", "bad_value"
+            "bad_value", f"the open stream is {s.request_id}, got {request_id}", "request_id"
         )
     if finished and not position:
         return cmd.StreamFrame(s, None, True)
     n = s.expected_length()
     if len(position) != n:
         raise CommandError(
-            "position",
-            f"the {s.kind} stream on {s.group} takes {n} values, got {len(position)}",
             "bad_length",
+            f"the {s.kind} stream on {s.group} takes {n} values, got {len(position)}",
+            "position",
         )
     x = np.asarray(position, dtype=float)
     if s.ee:
@@ -105,9 +105,9 @@ def stream_command(
             norm = float(np.linalg.norm(qv))
             if abs(norm - 1.0) > 1e-3:
                 raise CommandError(
-                    f"position[{7 * k + 3}:{7 * k + 7}]",
-                    f"quaternion must have unit norm (within 0.001), got norm {norm:.6g}",
                     "not_unit_quaternion",
+                    f"quaternion must have unit norm (within 0.001), got norm {norm:.6g}",
+                    f"position[{7 * k + 3}:{7 * k + 7}]",
                 )
             targets[side] = pose_to_se3(x[7 * k : 7 * k + 7])
         return cmd.StreamFrame(s, targets, finished)
