@@ -282,3 +282,27 @@ def test_after_stop_move_the_errordrop_id_is_the_last_motion_dropped(rig: Rig) -
     assert all(not m.success for m in ms)
     s = rig.ctl.take_snapshot(*rig.plant.read())
     assert s.latest_errordrop_id == ms[-1].request_id
+
+
+def test_leaving_drag_or_sleep_returns_to_the_mode_before(rig: Rig) -> None:
+    """Issue 10.5: EnableDrag/EnableSleep "0" go back to where the robot was."""
+    assert rig.prop("SwitchRunMode", "1")[1]
+    assert rig.ctl.mode == RunMode.JOINT_IMPEDANCE
+    assert rig.prop("EnableDrag", "1")[1] and rig.ctl.mode == RunMode.DRAG
+    assert rig.prop("EnableDrag", "0")[1]
+    assert rig.ctl.mode == RunMode.JOINT_IMPEDANCE
+    assert rig.prop("EnableSleep", "1")[1] and rig.ctl.mode == RunMode.SLEEP
+    assert rig.prop("EnableSleep", "0")[1]
+    assert rig.ctl.mode == RunMode.JOINT_IMPEDANCE
+    # leaving a mode the robot is not in changes nothing
+    _, ok, msg = rig.prop("EnableDrag", "0")
+    assert ok and "unchanged" in msg and rig.ctl.mode == RunMode.JOINT_IMPEDANCE
+
+
+def test_a_sleeping_robot_refuses_a_mode_switch(rig: Rig) -> None:
+    assert rig.prop("EnableSleep", "1")[1] and rig.ctl.mode == RunMode.SLEEP
+    for name, value in (("SwitchRunMode", "1"), ("SwitchRunMode", "0"), ("EnableDrag", "1")):
+        _, ok, msg = rig.prop(name, value)
+        assert not ok and "EnableSleep" in msg, (name, msg)
+        assert rig.ctl.mode == RunMode.SLEEP
+    assert rig.prop("EnableSleep", "0")[1] and rig.ctl.mode == RunMode.POSITION

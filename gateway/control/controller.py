@@ -72,6 +72,11 @@ class Controller:
         self.safe_level = 0.5
         self.limits = limits.scaled(1.0, 0.5)
         self.mode = RunMode.POSITION
+        #: the mode once every posted switch is applied, and where leaving drag or sleep
+        #: goes back to (both kept by the SetProperty handlers, under ``mode_lock``)
+        self.requested_mode = RunMode.POSITION
+        self.resume_mode = {RunMode.DRAG: RunMode.POSITION, RunMode.SLEEP: RunMode.POSITION}
+        self.mode_lock = threading.Lock()
         self.goals = Goals()
         self.laws = Laws(kin, N)
         self.safety = Safety(kin, N, friction, dt)

@@ -63,23 +63,62 @@ def _refuse_drag_in_error(ctl: Controller) -> None:
         raise CommandError("robot_error", "drag refused: the robot is in Error", "value")
 
 
+def _refuse_asleep(ctl: Controller, what: str) -> None:
+    if ctl.requested_mode == RunMode.SLEEP:
+        raise CommandError(
+            "value",
+            f'{what} refused: the robot sleeps (EnableSleep "0" wakes it first)',
+            "robot_asleep",
+        )
+
+
+def _switch(ctl: Controller, mode: RunMode) -> None:
+    """Post a switch to ``mode``; entering drag or sleep remembers the mode to go back to.
+
+    The modes requested from client threads are tracked here, as they are posted, so two
+    requests in one control cycle see each other."""
+    cur = ctl.requested_mode
+    if mode == cur:
+        return
+    if mode in (RunMode.DRAG, RunMode.SLEEP):
+        ctl.resume_mode[mode] = cur
+    ctl.requested_mode = mode
+    ctl.post(SwitchMode(mode))
+
+
 def _enable_drag(ctl: Controller, value: bool) -> str:
-    if value:
-        _refuse_drag_in_error(ctl)
-    ctl.post(SwitchMode(RunMode.DRAG if value else RunMode.POSITION))
-    return "drag on" if value else "drag off, holding the pose"
+    with ctl.mode_lock:
+        if value:
+            _refuse_asleep(ctl, "drag")
+            _refuse_drag_in_error(ctl)
+            _switch(ctl, RunMode.DRAG)
+            return "drag on"
+        if ctl.requested_mode != RunMode.DRAG:
+            return "drag is not on: run mode unchanged"
+        back = ctl.resume_mode[RunMode.DRAG]
+        _switch(ctl, back)
+        return f"drag off, holding the pose in {back.value.replace('_', ' ')}"
 
 
 def _enable_sleep(ctl: Controller, value: bool) -> str:
-    ctl.post(SwitchMode(RunMode.SLEEP if value else RunMode.POSITION))
-    return "asleep: motors disabled" if value else "awake, holding the pose"
+    with ctl.mode_lock:
+        if value:
+            _switch(ctl, RunMode.SLEEP)
+            return "asleep: motors disabled"
+        if ctl.requested_mode != RunMode.SLEEP:
+            return "not asleep: run mode unchanged"
+        back = ctl.resume_mode[RunMode.SLEEP]
+        _switch(ctl, back)
+        return f"awake, holding the pose in {back.value.replace('_', ' ')}"
 
 
 def _switch_run_mode(ctl: Controller, value: int) -> str:
     mode = SWITCH_RUN_MODES[int(value)]
-    if mode == RunMode.DRAG:
-        _refuse_drag_in_error(ctl)
-    ctl.post(SwitchMode(mode))
+    with ctl.mode_lock:
+        _refuse_asleep(ctl, "SwitchRunMode")
+        if mode == RunMode.DRAG:
+            _refuse_drag_in_error(ctl)
+        _switch(ctl, mode)
     return f"run mode {mode.value.replace('_', ' ')}"
 
 
