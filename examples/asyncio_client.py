@@ -10,8 +10,7 @@ from gateway.client import ServiceError, connect_async
 
 
 async def main(locator: str) -> None:
-    robot = await connect_async(locator)
-    async with robot:
+    async with connect_async(locator) as robot:
         print(f"connected: backend {robot.info.backend}, names {robot.info.names}")
 
         async def watch() -> None:

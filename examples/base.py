@@ -13,16 +13,9 @@ from gateway.client import connect
 def main() -> None:
     locator = sys.argv[1] if len(sys.argv) > 1 else "tcp/127.0.0.1:7447"
     with connect(locator) as robot:
-        robot.publish(
-            "/control/hand/left",
-            {"name": ["INDEX MCP", "MIDDLE MCP"], "mode": 0, "value": [80, 80]},
-        )
-        hand = robot.next(
-            "/feedback/hand/left",
-            timeout=20,
-            where=lambda m: m.position[2] > 78 and m.position[3] > 78,
-        )
-        print(f"left hand: index {hand.position[2]:.0f} %, middle {hand.position[3]:.0f} %")
+        # two fingers to 80 %: the part follows /feedback/hand/left until they are there
+        index, middle = robot.left_hand.set({"INDEX MCP": 80, "MIDDLE MCP": 80}).result(20)
+        print(f"left hand: index {index:.0f} %, middle {middle:.0f} %")
 
         scan = robot.next("/laser_scan/front")
         ahead = scan.ranges[len(scan.ranges) // 2]

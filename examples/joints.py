@@ -2,9 +2,9 @@
 
     python examples/joints.py [tcp/127.0.0.1:7447]
 
-Reads the 20 joints, then turns the head (NECK1) with /control/joint_position and waits
-until the feedback shows it there. A bad command (an unknown joint) is refused: the
-reason comes back on _gateway/events.
+Reads the 20 joints, then turns the head (NECK1) with /control/joint_position (the
+``robot.neck`` part) and waits until the feedback shows it there. A bad command (an
+unknown joint) is refused: the reason comes back on _gateway/events.
 """
 
 import sys
@@ -20,10 +20,10 @@ def main() -> None:
         for name, q, e in zip(js.name, js.position, js.effort, strict=True):
             print(f"{name:9s} {q:+.3f} rad {e:+7.2f} Nm")
 
-        joints = robot.subscribe("/feedback/joint")
-        robot.publish("/control/joint_position", {"name": ["NECK1"], "position": [0.5]})
-        reached = joints.wait(timeout=20, where=lambda m: abs(m.position[4] - 0.5) < 1e-4)
-        print(f"NECK1 reached {reached.position[4]:.3f} rad")
+        # the neck has no motion group: robot.neck sends /control/joint_position and
+        # follows /feedback/joint until the joints are there
+        reached = robot.neck.move_joint([0.5, 0.0], tol=1e-4).result(timeout=20)
+        print(f"NECK1 reached {reached[0]:.3f} rad")
 
         events = robot.events()
         robot.node.publisher(robot.resolve("/control/joint_position")[0], "command").put(
@@ -34,7 +34,7 @@ def main() -> None:
             time.sleep(0.01)
         ev = events.latest()
         print(f"refused: [{ev.code}] {ev.message}" if ev else "no event")
-        robot.publish("/control/joint_position", {"name": ["NECK1"], "position": [0.0]})
+        robot.neck.move_joint([0.0, 0.0]).wait(timeout=20)
 
 
 if __name__ == "__main__":
