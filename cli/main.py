@@ -20,6 +20,7 @@ from . import (
     doctor,
     ros2_cmds,
     serve,
+    teleop,
     top,
 )
 from .catalog_cmds import all_types as all_types  # used by the schema tests
@@ -44,6 +45,7 @@ MODULES = (
     ros2_cmds,
     doctor,
     top,
+    teleop,
     completion,
 )
 

@@ -33,6 +33,7 @@ COMMANDS = [
     "doctor",
     "top",
     "completion",
+    "teleop",
 ]
 
 

@@ -129,3 +129,24 @@ def test_doctor_and_top_against_the_sim(sim: tuple[str, ...]) -> None:
     assert top.returncode == 0, top.stderr
     for text in ("mode STANDBY", "status ", "LEFT_J1", "RIGHT_J7", "base", "hand left", "events"):
         assert text in top.stdout, text
+
+
+def test_teleop_drives_the_base(sim: tuple[str, ...]) -> None:
+    def x() -> float:
+        out = rgw("echo", "/feedback/odom", "--once", "--field", "pose.pose.position.x", *sim)
+        assert out.returncode == 0, out.stderr
+        return float(out.stdout)
+
+    x0 = x()
+    out = rgw("teleop", "--keys", "w" * 15 + " ", *sim)
+    assert out.returncode == exitcodes.OK, out.stderr
+    assert x() - x0 > 0.02  # forward, in the odometry
+    no_tty = subprocess.run(  # stdin is not a terminal: it says so instead of waiting
+        [sys.executable, "-m", "cli.main", "teleop", *sim],
+        cwd=ROOT,
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert no_tty.returncode == exitcodes.USAGE and "--keys" in no_tty.stderr
