@@ -135,7 +135,7 @@ def check_listen(locs: list[str]) -> None:
             continue
         host, _, port_text = addr.split("#", 1)[0].split("?", 1)[0].rpartition(":")
         if not port_text.isdigit():
-            raise CliError(f"--listen {loc}: the port must be a number", USAGE)
+            raise CliError(f"--listen {loc}: the port must be a number", CANNOT_SERVE)
         port = int(port_text)
         if port == 0:
             continue

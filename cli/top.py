@@ -17,7 +17,6 @@ import time
 from collections import deque
 from typing import Any, Final
 
-from gateway.robot.description import BY_JOINT
 from schemas import JOINT_NAMES, MOTOR_ERRORS
 
 from .common import Subparsers, client_options, command, connect, timeout_of
@@ -128,6 +127,8 @@ def render(info: Any, latest: dict[str, Any], events: list[Any]) -> Any:
 
 def _joints(js: Any, st: Any) -> Any:
     from rich.table import Table
+
+    from gateway.robot.description import BY_JOINT  # numpy: only when drawing
 
     t = Table(title="joints", title_justify="left", box=None, pad_edge=False)
     for col in ("JOINT", "POS rad", "LIMITS", "", "VEL", "TORQUE Nm", "TEMP C", "MOTOR"):

@@ -13,28 +13,15 @@ import pytest
 
 from backends import NullBackend
 from cli import exitcodes
+from cli.main import build_parser, main
 from gateway.client import Robot
 from gateway.server import Gateway
 from gateway.supervisor import Supervisor
 
 from .conftest import ROOT, free_port, locator
 
-COMMANDS = [
-    "serve",
-    "sim",
-    "ros2-bridge",
-    "list",
-    "info",
-    "echo",
-    "pub",
-    "call",
-    "action",
-    "schema",
-    "doctor",
-    "top",
-    "completion",
-    "teleop",
-]
+#: Every command of the parser, those other modules register included.
+COMMANDS = sorted(build_parser()._subparsers._group_actions[0].choices)  # type: ignore[union-attr]
 
 
 def rgw(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
@@ -48,10 +35,11 @@ def rgw(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
 
 
 @pytest.mark.parametrize("command", COMMANDS)
-def test_every_help_has_an_example(command: str) -> None:
-    out = rgw(command, "--help")
-    assert out.returncode == 0
-    assert "examples:\n  rgw " + command in out.stdout
+def test_every_help_has_an_example(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as done:  # in this process: no start-up to pay
+        main([command, "--help"])
+    assert done.value.code == 0
+    assert "examples:\n  rgw " + command in capsys.readouterr().out
 
 
 def test_list_table() -> None:
