@@ -94,7 +94,30 @@ def locator(text: str) -> str:
 
 
 def locators(args: argparse.Namespace) -> list[str]:
-    return [locator(x) for x in (getattr(args, "connect", None) or [DEFAULT_ENDPOINT])]
+    """``--connect``, else the ``--zenoh-config`` file's connect endpoints, else the
+    default: what the file says wins unless a flag says otherwise."""
+    given = getattr(args, "connect", None)
+    if given:
+        return [locator(x) for x in given]
+    from_file = file_endpoints(getattr(args, "zenoh_config", None), "connect")
+    return from_file or [DEFAULT_ENDPOINT]
+
+
+def file_endpoints(config_file: str | None, which: str) -> list[str]:
+    """The ``listen`` or ``connect`` endpoints a Zenoh configuration file sets (for the
+    mode it sets, when they are keyed by mode); USAGE when the file cannot be read."""
+    if not config_file:
+        return []
+    from gateway.transport.config import ConfigFileError, read_config_file, setting
+
+    try:
+        data = read_config_file(config_file)
+    except ConfigFileError as e:
+        raise CliError(f"--zenoh-config {e}", USAGE) from None
+    eps = setting(data, f"{which}/endpoints")
+    if isinstance(eps, dict):
+        eps = eps.get(data.get("mode") or "peer")
+    return [str(e) for e in eps] if isinstance(eps, list) else []
 
 
 def _host_port(loc: str) -> tuple[str, int] | None:

@@ -12,7 +12,15 @@ from typing import Any
 
 from schemas.catalog import Profile
 
-from .common import DEFAULT_ENDPOINT, Subparsers, client_options, command, locator, plain
+from .common import (
+    DEFAULT_ENDPOINT,
+    Subparsers,
+    client_options,
+    command,
+    file_endpoints,
+    locator,
+    plain,
+)
 from .exitcodes import CANNOT_SERVE, OK, USAGE, CliError
 
 SERVE_EXAMPLES = f"""
@@ -57,7 +65,8 @@ def serve_options(s: argparse.ArgumentParser) -> None:
         "--zenoh-config",
         default=None,
         metavar="FILE",
-        help="a Zenoh configuration file (access control, TLS, ...)",
+        help="a Zenoh configuration file (TLS, user/password, access control, listeners, "
+        "mode): what it says wins unless a flag says otherwise",
     )
     s.add_argument(
         "--encoding",
@@ -160,10 +169,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from backends import BACKENDS
 
     try:
-        listen = [locator(x) for x in (args.listen or [DEFAULT_ENDPOINT])]
-        connect = [locator(x) for x in args.connect]
+        # A flag wins over the --zenoh-config file, which wins over the default.
+        given = [locator(x) for x in args.listen] if args.listen else None
+        connect = [locator(x) for x in args.connect] or None
     except CliError as e:
         raise CliError(f"--listen/--connect: {e.message}", CANNOT_SERVE) from None
+    listen = given or file_endpoints(args.zenoh_config, "listen") or [DEFAULT_ENDPOINT]
     check_listen(listen)
     if args.command == "sim":
         from backends.sim import SimBackend
@@ -192,7 +203,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             backend,
             names=names,
             namespace=args.namespace,
-            listen=listen,
+            listen=given,
             connect=connect,
             config_file=args.zenoh_config,
             output_format=args.encoding,

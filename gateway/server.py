@@ -41,8 +41,9 @@ from schemas.catalog import Profile
 from .provider import Backend, Provider, Unavailable
 from .supervisor import Supervisor
 from .transport import ActionServer, Format, GoalRejected, Node, PayloadError, ServiceError
-from .transport.config import Mode
+from .transport.config import DEFAULT_ENDPOINT, Mode
 from .transport.keys import gateway_key
+from .transport.limits import ZENOH_MAX_MESSAGE
 
 log = logging.getLogger("robot_gateway")
 
@@ -61,10 +62,10 @@ class Gateway:
         *,
         names: Profile = "sim",
         namespace: str = "",
-        listen: Sequence[str] = ("tcp/127.0.0.1:7447",),
-        connect: Sequence[str] = (),
+        listen: Sequence[str] | None = None,
+        connect: Sequence[str] | None = None,
         config_file: str | None = None,
-        mode: Mode = "peer",
+        mode: Mode | None = None,
         output_format: Format = "msgpack",
         providers: Sequence[Provider] | None = None,
         state_dir: Path | None = None,
@@ -86,6 +87,8 @@ class Gateway:
             config_file=config_file,
             namespace=namespace,
             output_format=output_format,
+            max_message_size=ZENOH_MAX_MESSAGE,
+            fallback_listen=(DEFAULT_ENDPOINT,),
         )
         self.owner: dict[str, Provider | None] = {}
         self._publishers: dict[str, Any] = {}

@@ -41,6 +41,28 @@ UInt64 = Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)]
 Nanosec = Annotated[int, msgspec.Meta(ge=0, lt=1_000_000_000)]
 
 
+#: How many characters of a client's value a refusal quotes.
+QUOTE_LIMIT: Final = 32
+
+
+def quote(value: object, limit: int = QUOTE_LIMIT) -> str:
+    """A client's value as a refusal may quote it: escaped (``repr``), at most ``limit``
+    characters of it, and its length when it was cut.
+
+    >>> quote("NECK9")
+    "'NECK9'"
+    >>> quote("A" * 10_000, 4)
+    "'AAAA'... (10000 characters)"
+    """
+    if isinstance(value, (str, bytes)) and len(value) > limit:
+        unit = "characters" if isinstance(value, str) else "bytes"
+        return f"{value[:limit]!r}... ({len(value)} {unit})"
+    text = repr(value)
+    if len(text) > limit + 2:
+        return f"{text[:limit]}... ({len(text)} characters)"
+    return text
+
+
 class GatewayError(Exception):
     """The root of every error of the project: ``code`` (a short machine-readable word),
     ``message`` (for people) and ``field`` (the dotted path of the offending field, or
@@ -125,7 +147,7 @@ def check_unit_quaternion(field: str, q: Sequence[float]) -> None:
 def check_enum(field: str, value: object, allowed: Sequence[object]) -> None:
     if value not in allowed:
         options = ", ".join(repr(a) for a in allowed)
-        raise CommandError("bad_enum", f"{value!r} is not one of {options}", field)
+        raise CommandError("bad_enum", f"{quote(value)} is not one of {options}", field)
 
 
 def check_names(
@@ -144,11 +166,11 @@ def check_names(
         if c is None:
             raise CommandError(
                 "unknown_name",
-                f"unknown {what} {n!r}; {what}s are {', '.join(known)}",
+                f"unknown {what} {quote(n)}; {what}s are {', '.join(known)}",
                 f"{field}[{i}]",
             )
         if c in out:
-            raise CommandError("duplicate", f"{what} {c!r} is listed twice", f"{field}[{i}]")
+            raise CommandError("duplicate", f"{what} {quote(c)} is listed twice", f"{field}[{i}]")
         out.append(c)
     return out
 

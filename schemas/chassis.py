@@ -15,6 +15,7 @@ from ._base import (
     check_range,
     check_scalar_range,
     message,
+    quote,
     struct,
 )
 from .geometry import Pose, PoseStamped, PoseWithCovariance, Twist, TwistWithCovariance, check_pose
@@ -105,7 +106,7 @@ class NavGoal(PoseStamped):
         if self.header.frame_id not in ("", "map"):
             raise CommandError(
                 "bad_value",
-                f'goals are in the map frame ("map" or ""), got {self.header.frame_id!r}',
+                f'goals are in the map frame ("map" or ""), got {quote(self.header.frame_id)}',
                 "header.frame_id",
             )
         check_planar_pose("pose", self.pose)

@@ -16,6 +16,7 @@ from ._base import (
     check_one_per_name,
     check_range,
     message,
+    quote,
 )
 from .std import Header
 
@@ -98,7 +99,9 @@ class GripperCommand(Strict):
         for i, n in enumerate(self.name):
             if n.strip().upper() != "FINGER":
                 raise CommandError(
-                    "unknown_name", f'a gripper has one joint "FINGER", got {n!r}', f"name[{i}]"
+                    "unknown_name",
+                    f'a gripper has one joint "FINGER", got {quote(n)}',
+                    f"name[{i}]",
                 )
         if len(self.name) > 1:
             raise CommandError("bad_length", 'a gripper has one joint "FINGER"', "name")

@@ -7,7 +7,7 @@ from typing import Final
 
 import msgspec
 
-from ._base import CommandError, Lenient, Strict, action, message, service
+from ._base import CommandError, Lenient, Strict, action, message, quote, service
 from .chassis import check_covariance, check_planar_pose
 from .geometry import Pose, PoseWithCovariance
 from .std import Time
@@ -27,7 +27,7 @@ def check_map_name(field: str, name: str) -> None:
         )
     if not MAP_NAME_RE.fullmatch(name):
         raise CommandError(
-            "bad_value", f"{name!r} may contain only letters, digits and underscore", field
+            "bad_value", f"{quote(name)} may contain only letters, digits and underscore", field
         )
 
 

@@ -7,12 +7,12 @@ from typing import Any, Final
 
 import msgspec
 
-from ._base import MESSAGES, STRUCTS, CommandError, Lenient, Strict
+from ._base import MESSAGES, STRUCTS, CommandError, Lenient, Strict, quote
 from .catalog import Endpoint
 from .std import Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.0"
+CONTRACT_VERSION: Final = "1.1"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -36,7 +36,9 @@ GOAL_ID_RE: Final = re.compile(r"[0-9a-f]{32}")
 def check_goal_id(field: str, goal_id: str) -> None:
     if not GOAL_ID_RE.fullmatch(goal_id):
         raise CommandError(
-            "bad_value", f"must be 32 lowercase hex characters (a UUID), got {goal_id!r}", field
+            "bad_value",
+            f"must be 32 lowercase hex characters (a UUID), got {quote(goal_id)}",
+            field,
         )
 
 

@@ -6,7 +6,7 @@ from typing import Final
 
 import msgspec
 
-from ._base import CommandError, Lenient, Strict, UInt8, action, check_enum, message
+from ._base import CommandError, Lenient, Strict, UInt8, action, check_enum, message, quote
 
 SYSTEM_MODES: Final = {
     0: "UNDEFINED",
@@ -52,7 +52,7 @@ class ChangeSystemMode_Goal(Strict):
         if m.mode_name not in ("", SYSTEM_MODES[m.mode]):
             raise CommandError(
                 "bad_value",
-                f"mode {m.mode} is named {SYSTEM_MODES[m.mode]!r}, got {m.mode_name!r}",
+                f"mode {m.mode} is named {SYSTEM_MODES[m.mode]!r}, got {quote(m.mode_name)}",
                 "target_mode.mode_name",
             )
 

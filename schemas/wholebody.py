@@ -19,6 +19,7 @@ from ._base import (
     check_length,
     check_unit_quaternion,
     message,
+    quote,
     service,
 )
 from .joints import MOTION_GROUPS
@@ -49,7 +50,9 @@ def _floats(value: str) -> list[float]:
         try:
             out.append(float(p))
         except ValueError:
-            raise CommandError("wrong_type", f"item {i} ({p!r}) is not a number", "value") from None
+            raise CommandError(
+                "wrong_type", f"item {i} ({quote(p)}) is not a number", "value"
+            ) from None
     return out
 
 
@@ -73,7 +76,7 @@ def _in_range(x: float, lo: float, hi: float, what: str) -> float:
 def _flag(value: str, what: str) -> bool:
     v = value.strip()
     if v not in ("0", "1"):
-        raise CommandError("bad_enum", f'{what} takes "1" or "0", got {value!r}', "value")
+        raise CommandError("bad_enum", f'{what} takes "1" or "0", got {quote(value)}', "value")
     return v == "1"
 
 
@@ -121,7 +124,7 @@ def parse_property(property_type: str, value: str) -> PropertyValue:
     if property_type == "ClearError":
         if value.strip():
             raise CommandError(
-                "bad_value", f"ClearError takes an empty string, got {value!r}", "value"
+                "bad_value", f"ClearError takes an empty string, got {quote(value)}", "value"
             )
         return None
     if property_type in ("EnableDrag", "EnableSleep"):
@@ -132,7 +135,7 @@ def parse_property(property_type: str, value: str) -> PropertyValue:
             raise CommandError(
                 "bad_enum",
                 "SwitchRunMode takes 0 (position), 1 (joint impedance), 2 (drag) or "
-                f"3 (Cartesian impedance), got {value!r}",
+                f"3 (Cartesian impedance), got {quote(value)}",
                 "value",
             )
         return int(x)
@@ -229,7 +232,7 @@ class MoveRobot_Goal(Strict):
             if g not in LINE_LENGTHS:
                 raise CommandError(
                     "bad_enum",
-                    f"MoveLine takes Primary, Secondary, BothArms or Torso, got {g!r}",
+                    f"MoveLine takes Primary, Secondary, BothArms or Torso, got {quote(g)}",
                     "motion_group",
                 )
             check_length("target", self.target, (LINE_LENGTHS[g],), f"MoveLine on {g}")
@@ -241,7 +244,7 @@ class MoveRobot_Goal(Strict):
             if t == "StartEEPoseStreaming" and g not in EE_STREAM_LENGTHS:
                 raise CommandError(
                     "bad_enum",
-                    f"StartEEPoseStreaming takes Primary, Secondary or BothArms, got {g!r}",
+                    f"StartEEPoseStreaming takes Primary, Secondary or BothArms, got {quote(g)}",
                     "motion_group",
                 )
             if self.target:

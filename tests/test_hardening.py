@@ -48,7 +48,13 @@ class Raw:
         self.put(key, json.dumps(obj).encode(), "application/json")
 
     def put(self, key: str, payload: bytes, encoding: str = "application/json") -> None:
-        self.session.put(key, payload, encoding=zenoh.Encoding(encoding))
+        # Blocking, so that Zenoh does not drop a large sample's fragments on our side.
+        self.session.put(
+            key,
+            payload,
+            encoding=zenoh.Encoding(encoding),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+        )
 
     def get(self, key: str, payload: bytes | None = None, timeout: float = 10.0) -> dict[str, Any]:
         """One reply as ``{"ok": ...}`` or ``{"err": ...}`` (JSON), with its size."""
@@ -67,7 +73,10 @@ class Raw:
             try:
                 return {"err": json.loads(raw), "size": len(raw)}
             except ValueError:
-                return {"err": raw.decode("utf-8", "replace"), "size": len(raw)}
+                text = raw.decode("utf-8", "replace")
+                if text.strip().lower() == "timeout":  # Zenoh's own: nobody answered
+                    break
+                return {"err": text, "size": len(raw)}
         raise TimeoutError(key)
 
     def wait_events(self, n: int, timeout: float = 10.0) -> list[dict[str, Any]]:
@@ -124,3 +133,119 @@ def test_negative_stamps_are_accepted_as_in_ros(null_gw: tuple[Gateway, Raw]) ->
     # The null backend has no joints: the only event is "unavailable", not a stamp error.
     ev = raw.wait_events(1)[0]
     assert ev["code"] == "unavailable", ev
+
+
+# --- item 2: oversize input is refused by its length -----------------------------------
+
+MB = 1024 * 1024
+#: Over every class limit (64 KiB) and under Zenoh's own (1 MiB), which Zenoh 1.10 applies
+#: erratically below about 16 MB: this size always reaches the gateway's length check.
+BIG = 512 * 1024
+
+
+def test_oversize_service_request_is_refused_by_length(null_gw: tuple[Gateway, Raw]) -> None:
+    _, raw = null_gw
+    value = "1," * (BIG // 2)  # a plausible list, 512 KiB of it
+    body = json.dumps({"property_type": "SpeedRatio", "value": value}).encode()
+    r = raw.get("control/set_property", body)
+    assert r["err"]["code"] == "too_large", r["err"]
+    assert f"payload is {len(body)} bytes" in r["err"]["message"]
+    assert "65536" in r["err"]["message"]
+    assert r["size"] < 300  # the refusal does not carry the request back
+
+
+def test_oversize_goal_is_not_accepted(null_gw: tuple[Gateway, Raw]) -> None:
+    _, raw = null_gw
+    goal = {"target_mode": {"mode": 1, "mode_name": "x" * BIG}}
+    body = json.dumps({"goal_id": "", "goal": json.dumps(goal)}).encode()
+    r = raw.get("supervisor/change_system_mode/_action/send_goal", body)
+    assert r["ok"]["accepted"] is False
+    assert "a goal may be at most 65536 bytes" in r["ok"]["message"]
+    assert r["size"] < 300
+
+
+def test_oversize_command_gets_one_short_event(null_gw: tuple[Gateway, Raw]) -> None:
+    _, raw = null_gw
+    raw.put("control/joint_position", json.dumps({"name": ["A" * BIG]}).encode())
+    ev = raw.wait_events(1)[0]
+    assert ev["source"] == "/control/joint_position" and ev["code"] == "too_large", ev
+    assert raw.event_sizes[0] < 300
+
+
+def test_a_request_zenoh_will_not_reassemble_leaves_the_gateway_serving(
+    null_gw: tuple[Gateway, Raw],
+) -> None:
+    _, raw = null_gw
+    big = b'{"property_type": "SpeedRatio", "value": "' + b"9" * (24 * MB) + b'"}'
+    try:
+        r = raw.get("control/set_property", big, timeout=3.0)
+        assert r["err"]["code"] == "too_large"  # reassembled after all: refused by length
+    except TimeoutError:
+        pass  # dropped by Zenoh's own limit (transport/link/rx/max_message_size)
+    assert "ok" in raw.get("_gateway/info")
+
+
+# --- item 3: refusals quote a short, escaped prefix; logs are rate limited --------------
+
+LONG = 60_000  # under the 64 KiB limit, so it reaches the checks that quote it
+
+
+def test_a_refused_name_is_quoted_short_and_escaped(null_gw: tuple[Gateway, Raw]) -> None:
+    _, raw = null_gw
+    name = "\x1b[31m" + "N" * LONG
+    raw.put_json("control/joint_position", {"name": [name], "position": [0.0]})
+    ev = raw.wait_events(1)[0]
+    assert ev["field"] == "name[0]" and ev["code"] == "unknown_name", ev
+    assert "\x1b" not in ev["message"] and "\\x1b[31m" in ev["message"]
+    assert f"({LONG + 5} characters)" in ev["message"]
+    assert raw.event_sizes[0] < 600
+
+
+@pytest.mark.parametrize(
+    ("request_", "field"),
+    [
+        ({"property_type": "P" * LONG}, "property_type"),  # msgspec's enum message
+        ({"property_type": "SpeedRatio", "value": "v" * LONG}, "value"),
+        ({"property_type": "SpeedRatio", "k" * LONG: 1}, "k" * 32),  # an unknown field
+    ],
+    ids=["enum", "value", "unknown-field"],
+)
+def test_a_refused_request_is_answered_briefly(
+    null_gw: tuple[Gateway, Raw], request_: dict[str, Any], field: str
+) -> None:
+    _, raw = null_gw
+    r = raw.get("control/set_property", json.dumps(request_).encode())
+    assert r["err"]["field"].startswith(field[:20]), r["err"]
+    assert r["size"] < 700, r["err"]
+
+
+def test_refusal_logs_are_rate_limited_and_count_what_they_drop(
+    null_gw: tuple[Gateway, Raw], caplog: pytest.LogCaptureFixture
+) -> None:
+    import logging
+
+    from gateway.transport.limits import RefusalLog
+
+    gw, raw = null_gw
+    gw.node.refusals = RefusalLog(logging.getLogger("robot_gateway.transport"), 5, 1.0)
+    n = 300
+    with caplog.at_level(logging.INFO, logger="robot_gateway"):
+        for _ in range(n):
+            raw.put_json("control/joint_position", {"name": ["NOPE"], "position": [0.0]})
+        events = raw.wait_events(n)
+        assert len(events) == n  # one event per refused command, as the contract says
+        assert wait_until(lambda: "suppressed" in caplog.text, 5.0)
+    lines = [r.getMessage() for r in caplog.records if "/control/joint_position" in r.getMessage()]
+    assert len(lines) == 6, lines  # five refusals, then the count of the others
+    assert lines[-1] == f"/control/joint_position: {n - 5} more refusals suppressed in the last 1 s"
+
+
+def test_quote_and_clip() -> None:
+    from gateway.transport.limits import clip
+    from schemas._base import quote
+
+    assert quote("ok") == "'ok'"
+    assert quote("\n" + "x" * 100, 4) == "'\\nxxx'... (101 characters)"
+    assert quote(b"\x00" * 50, 2) == "b'\\x00\\x00'... (50 bytes)"
+    assert clip("a\x00b") == "a\\x00b"
+    assert clip("y" * 1000, 10) == "y" * 9 + "…"

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from schemas import CONTRACT_VERSION
+
 from .conftest import ROOT, GatewayProcess, free_port
 
 
@@ -29,7 +31,7 @@ def test_plain_zenoh_json_client(tmp_path: Path) -> None:
 
     info = steps["info"]
     assert info["encoding"] == "application/json"
-    assert info["ok"]["contract_version"] == "1.0"
+    assert info["ok"]["contract_version"] == CONTRACT_VERSION
     assert info["ok"]["names"] == "plain"  # the null backend has no simulator
     assert len(info["ok"]["endpoints"]) == 58  # 57 and the /auto_charging alias
 

@@ -14,6 +14,7 @@ from typing import Any, Final, Literal, TypeVar, cast
 import msgspec
 
 from schemas import CommandError
+from schemas._base import quote
 
 from .errors import PayloadError
 
@@ -44,6 +45,17 @@ def format_of(encoding: str | None, payload: bytes) -> Format:
 _PATH_RE: Final = re.compile(r" - at `\$(?P<path>[^`]*)`$")
 _UNKNOWN_RE: Final = re.compile(r"Object contains unknown field `(?P<f>[^`]+)`")
 _MISSING_RE: Final = re.compile(r"Object missing required field `(?P<f>[^`]+)`")
+_ENUM_RE: Final = re.compile(r"Invalid enum value (?P<v>.*)$", re.DOTALL)
+#: The longest field name a refusal repeats (an unknown field is the client's text).
+_FIELD_QUOTE: Final = 64
+
+
+def _short_field(name: str) -> str:
+    """A client's field name, escaped and cut (a 50 MB key must not become the message)."""
+    if len(name) <= _FIELD_QUOTE and name.isprintable():
+        return name
+    short = quote(name[:_FIELD_QUOTE], _FIELD_QUOTE)[1:-1]  # escaped, without its quotes
+    return f"{short}…" if len(name) > _FIELD_QUOTE else short
 
 
 def _join(path: str, name: str) -> str:
@@ -74,13 +86,17 @@ def translate(err: msgspec.ValidationError, type_: object = None) -> PayloadErro
         field = _join(path, cause.field) if path else cause.field
         return PayloadError(cause.code, f"{field}: {cause.rule}" if field else cause.rule, field)
     if (u := _UNKNOWN_RE.match(bare)) is not None:
-        field = _join(path, u.group("f"))
+        field = _join(path, _short_field(u.group("f")))
         return PayloadError("unknown_field", f"{field}: unknown field", field)
     if (u := _MISSING_RE.match(bare)) is not None:
         field = _join(path, u.group("f"))
         return PayloadError("missing_field", f"{field}: required field is missing", field)
     field = path.lstrip(".")
-    if bare.startswith("Invalid enum value"):
+    if (u := _ENUM_RE.match(bare)) is not None:
+        value = u.group("v")  # msgspec's repr of the client's value: keep a short prefix
+        if len(value) > 34:
+            value = f"{value[:33]}... ({len(value)} characters)"
+        bare = f"Invalid enum value {value}"
         allowed = _allowed(type_, path) if type_ is not None else ()
         if allowed:
             bare += "; must be one of " + ", ".join(repr(a) for a in allowed)

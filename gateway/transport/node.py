@@ -22,12 +22,21 @@ from typing import Any, Final, TypeVar
 import msgspec
 import zenoh
 
-from schemas import ErrorReply, Event, ServiceType, Time
+from schemas import ErrorReply, Event, SendGoalResponse, ServiceType, Time
 
 from .codec import CODEC, MIME, Format, PayloadError, format_of
 from .config import Mode, open_session
 from .errors import ServiceError, Timeout
 from .keys import check_namespace, gateway_key, key_of
+from .limits import (
+    FIELD_LIMIT,
+    INPUT_LIMITS,
+    InputClass,
+    RefusalLog,
+    clip,
+    input_class,
+    too_large,
+)
 from .scheduler import Scheduler
 
 log = logging.getLogger("robot_gateway.transport")
@@ -125,18 +134,26 @@ class Node:
         self._closed = False
         #: Timers for retries and re-asks (one thread for the whole node, started on use).
         self.scheduler = Scheduler("rgw-timer")
+        #: Refusals are logged at most a few times per endpoint and period.
+        self.refusals = RefusalLog(log)
 
     @classmethod
     def open(
         cls,
-        mode: Mode = "peer",
-        listen: Sequence[str] = (),
-        connect: Sequence[str] = (),
+        mode: Mode | None = None,
+        listen: Sequence[str] | None = None,
+        connect: Sequence[str] | None = None,
         config_file: str | None = None,
         namespace: str = "",
         output_format: Format = "msgpack",
+        max_message_size: int | None = None,
+        fallback_listen: Sequence[str] = (),
     ) -> Node:
-        return cls(open_session(mode, listen, connect, config_file), namespace, output_format)
+        """A node on a new session; see :func:`make_config` for what wins over what."""
+        session = open_session(
+            mode, listen, connect, config_file, max_message_size, fallback_listen
+        )
+        return cls(session, namespace, output_format)
 
     def __enter__(self) -> Node:
         return self
@@ -167,24 +184,30 @@ class Node:
         type_: type[T],
         callback: Callable[[T], None],
         on_error: Callable[[str, PayloadError], None] | None = None,
+        input_limit: InputClass = "command",
     ) -> zenoh.Subscriber[Any]:
         """Decode every sample on ``name`` as ``type_`` and hand it to ``callback``.
 
-        A sample that does not decode (or breaks a command rule) goes to ``on_error``
-        with the endpoint name; by default it is logged. The callback runs on Zenoh's
-        thread: keep it short.
+        A sample longer than the ``input_limit`` class allows is refused by its length,
+        before it is copied or decoded. A sample that does not decode (or breaks a
+        command rule) goes to ``on_error`` with the endpoint name; by default it is
+        logged. The callback runs on Zenoh's thread: keep it short.
         """
         codec = CODEC
+        limit = INPUT_LIMITS[input_limit]
 
         def handler(sample: zenoh.Sample) -> None:
-            payload = _bytes(sample.payload)
             try:
+                size = len(sample.payload)
+                if size > limit:
+                    raise PayloadError("too_large", too_large(size, input_limit))
+                payload = _bytes(sample.payload)
                 msg = codec.decode(payload, type_, format_of(str(sample.encoding), payload))
             except PayloadError as e:
                 if on_error is not None:
                     on_error(name, e)
                 else:
-                    log.warning("%s: %s", name, e.message)
+                    self.refusals(logging.WARNING, name, e.message)
                 return
             try:
                 callback(msg)
@@ -204,7 +227,11 @@ class Node:
         level: str = "error",
         stamp: Time | None = None,
     ) -> None:
-        """Publish an event on ``_gateway/events`` and log it."""
+        """Publish an event on ``_gateway/events`` and log it (rate limited per source).
+
+        The message and field are clipped: a refusal quotes only a short prefix of what
+        it refuses, and this is the last guard."""
+        message, field = clip(message), clip(field, FIELD_LIMIT)
         if self._events is None:
             self._events = self._keep(
                 Publisher(self, gateway_key("events", self.namespace), "command")
@@ -217,9 +244,8 @@ class Node:
             message=message,
             field=field,
         )
-        getattr(
-            log, "error" if level == "error" else level if level in ("info", "warning") else "info"
-        )("%s: %s", source, message)
+        lvl = {"error": logging.ERROR, "warning": logging.WARNING}.get(level, logging.INFO)
+        self.refusals(lvl, source, message)
         self._events.put(ev)
 
     # --- services -------------------------------------------------------------------
@@ -240,17 +266,44 @@ class Node:
         )
 
     def queryable(
-        self, key: str, fn: Callable[[zenoh.Query, bytes, Format], None]
+        self,
+        key: str,
+        fn: Callable[[zenoh.Query, bytes, Format], None],
+        input_limit: InputClass | None = None,
     ) -> zenoh.Queryable[Any]:
-        """A queryable whose work runs on the worker pool with the decoded format."""
+        """A queryable whose work runs on the worker pool with the decoded format.
+
+        A payload longer than its class allows (``input_limit``, by default the class
+        of ``key``: a service, a goal, an action request) is refused by its length
+        before it is copied: ``reply_err`` ``too_large``, or a goal not accepted."""
         default = self.output_format
+        klass = input_limit or input_class(key)
+        limit = INPUT_LIMITS[klass]
 
         def on_query(query: zenoh.Query) -> None:
-            payload = _bytes(query.payload)
+            z = query.payload
+            size = len(z) if z is not None else 0
+            if size > limit:
+                self._pool.submit(self._refuse_size, query, klass, size, default)
+                return
+            payload = _bytes(z)
             fmt = query_format(query, payload, default)
             self._pool.submit(self._guarded, fn, query, payload, fmt)
 
         return self._keep(self.session.declare_queryable(key, on_query))
+
+    def _refuse_size(
+        self, query: zenoh.Query, klass: InputClass, size: int, default: Format
+    ) -> None:
+        # The format from the encoding alone: the payload is not read at all.
+        fmt = format_of(str(query.encoding), b"") if query.encoding is not None else default
+        message = too_large(size, klass)
+        name = str(query.key_expr)
+        self.refusals(logging.WARNING, name, message)
+        if klass == "goal":
+            self.reply(query, SendGoalResponse(accepted=False, message=message), fmt)
+        else:
+            self.reply_err(query, "too_large", message, "", fmt)
 
     def _guarded(
         self,
@@ -294,9 +347,10 @@ class Node:
     def reply_err(
         self, query: zenoh.Query, code: str, message: str, field: str, fmt: Format
     ) -> None:
+        err = ErrorReply(code=code, message=clip(message), field=clip(field, FIELD_LIMIT))
         try:
             query.reply_err(
-                CODEC.encode(ErrorReply(code=code, message=message, field=field), fmt),
+                CODEC.encode(err, fmt),
                 encoding=encoding_of(fmt),
             )
         finally:
@@ -408,4 +462,5 @@ class Node:
                 pass
         self.scheduler.close()
         self._pool.shutdown(wait=False, cancel_futures=True)
+        self.refusals.close()
         self.session.close()
