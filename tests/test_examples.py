@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from schemas import CONTRACT_VERSION
+
 from .conftest import ROOT, GatewayProcess, free_port
 
 
@@ -32,7 +34,7 @@ def test_plain_zenoh(tmp_path: Path) -> None:
         out = run("plain_zenoh.py", gp.locator)
     finally:
         gp.stop()
-    assert "contract 1.0" in out and "publishes application/msgpack" in out
+    assert f"contract {CONTRACT_VERSION}" in out and "publishes application/msgpack" in out
     assert "set_map_name('../../etc') -> err" in out and "'field': 'map_name'" in out
     assert "send_goal -> accepted=True" in out
     assert "feedback 100.0 % in MAPPING" in out
