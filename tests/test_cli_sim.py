@@ -27,7 +27,7 @@ def sim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, ...]]:
 
 
 def test_a_failed_motion_is_not_reported_as_succeeded(sim: tuple[str, ...]) -> None:
-    # MoveLine through the arm's flip: the controller refuses it (success: false)
+    # MoveLine beyond the arm's reach: the controller refuses it (success: false)
     out = rgw(
         "action",
         "/control/move_robot",
@@ -37,7 +37,7 @@ def test_a_failed_motion_is_not_reported_as_succeeded(sim: tuple[str, ...]) -> N
     assert out.returncode == exitcodes.FAILED, out.stdout + out.stderr
     status = next(line for line in out.stdout.splitlines() if line.startswith("status: "))
     assert "SUCCEEDED" not in status and ("FAILED" in status or "ABORTED" in status)
-    assert "flip" in status  # the reason, on the line a person reads
+    assert "out of reach" in status  # the reason, on the line a person reads
 
 
 def test_progress_is_percent_and_success_exits_zero(sim: tuple[str, ...]) -> None:

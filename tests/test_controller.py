@@ -306,3 +306,17 @@ def test_a_sleeping_robot_refuses_a_mode_switch(rig: Rig) -> None:
         assert not ok and "EnableSleep" in msg, (name, msg)
         assert rig.ctl.mode == RunMode.SLEEP
     assert rig.prop("EnableSleep", "0")[1] and rig.ctl.mode == RunMode.POSITION
+
+
+def test_a_line_beyond_the_arms_reach_says_out_of_reach(rig: Rig) -> None:
+    """Issue 10.7: 'out of reach' for a target beyond the workspace, not singular/flip."""
+    pose = rig.kin.ee_pose(rig.plant.q.copy())[:7]
+    for dx in (0.5, 1.0, 3.0):  # from just past full stretch to far away
+        target = [pose[0] + dx, *pose[1:]]
+        m = rig.goal("MoveLine", target=target)
+        assert m.done.is_set() and not m.success
+        assert "out of reach" in m.message, m.message
+        assert "singular" not in m.message and "flip" not in m.message
+        assert "from the shoulder" in m.message
+    near = [pose[0] + 0.05, *pose[1:]]
+    assert rig.finish(rig.goal("MoveLine", target=near)).success

@@ -135,6 +135,24 @@ class Kinematics:
     def tcp(self, side: str) -> list[float]:
         return se3_to_pose(self._tcp[side])
 
+    # --- the workspace ---------------------------------------------------------------
+
+    def shoulder(self, side: str) -> np.ndarray:
+        """The origin of the arm's first joint in the base frame (after :meth:`forward`)."""
+        j = int(ARM_IDX[side][0]) + 1  # Pinocchio's joint 0 is the universe
+        return np.asarray(self.data.oMi[j].translation).copy()
+
+    def reach(self, side: str) -> float:
+        """How far the tool frame can be from the shoulder (m): the sum of the arm's link
+        offsets and the tool's, an upper bound that a stretched arm approaches."""
+        idx = ARM_IDX[side]
+        links = sum(
+            float(np.linalg.norm(self.model.jointPlacements[int(j) + 1].translation))
+            for j in idx[1:]
+        )
+        tool = float(np.linalg.norm(self.model.frames[self._tool[side]].placement.translation))
+        return links + tool
+
     # --- forward ---------------------------------------------------------------------
 
     def forward(self, q: np.ndarray) -> None:

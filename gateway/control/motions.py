@@ -239,6 +239,14 @@ class LineMove(_PathMotion):
     def plan(self, q0: np.ndarray, lim: Limits, kin: Kinematics) -> None:
         kin.forward(q0)
         self.starts = {s: kin.tool_se3(s).copy() for s in self.sides}
+        for side in self.sides:  # beyond the workspace: say so, before any IK
+            # (the line's farthest point from the shoulder is one of its ends)
+            d = float(np.linalg.norm(self.targets[side].translation - kin.shoulder(side)))
+            if d > kin.reach(side):
+                raise MotionError(
+                    f"target: the {side} tool target is out of reach: {d:.3f} m from the "
+                    f"shoulder, the arm reaches at most {kin.reach(side):.3f} m"
+                )
         n = self.PATH_SAMPLES
         q = q0.copy()
         out = np.empty((n + 1, 20))
