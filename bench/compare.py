@@ -39,10 +39,10 @@ def figures(out: str) -> dict[str, float]:
     return found
 
 
-def run(tree: Path, script: str, args: list[str]) -> dict[str, float]:
+def run(tree: Path, script: Path, args: list[str]) -> dict[str, float]:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     r = subprocess.run(
-        [sys.executable, str(tree / script), *args],
+        [sys.executable, str(script), *args],
         cwd=tree,
         env=env,
         capture_output=True,
@@ -50,7 +50,7 @@ def run(tree: Path, script: str, args: list[str]) -> dict[str, float]:
         timeout=900,
     )
     if r.returncode != 0:
-        raise SystemExit(f"{tree / script} failed:\n{r.stdout}\n{r.stderr}")
+        raise SystemExit(f"{script} on {tree} failed:\n{r.stdout}\n{r.stderr}")
     print(r.stdout, end="", flush=True)
     return figures(r.stdout)
 
@@ -60,6 +60,11 @@ def main() -> None:
     ap.add_argument("--base", type=Path, required=True, help="the baseline checkout")
     ap.add_argument("--new", type=Path, default=Path("."), help="the checkout to compare")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument(
+        "--same-script",
+        action="store_true",
+        help="run the new checkout's script on both (one that only imports the project)",
+    )
     ap.add_argument("script", help="the benchmark, relative to each checkout")
     ap.add_argument("args", nargs=argparse.REMAINDER)
     a = ap.parse_args()
@@ -69,7 +74,8 @@ def main() -> None:
     for k in range(a.rounds):
         for which, tree in (("base", a.base), ("new", a.new)):
             print(f"## round {k + 1}, {which} ({tree.resolve()})", flush=True)
-            runs[which].append(run(tree.resolve(), a.script, a.args))
+            script = (a.new if a.same_script else tree).resolve() / a.script
+            runs[which].append(run(tree.resolve(), script, a.args))
     keys = [k for k in runs["base"][0] if all(k in r for r in runs["base"] + runs["new"])]
     print(
         f"\n| figure | base (median of {a.rounds}) | new | new / base "
