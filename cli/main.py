@@ -18,6 +18,7 @@ from . import (
     client_cmds,
     completion,
     doctor,
+    record,
     ros2_cmds,
     serve,
     teleop,
@@ -46,6 +47,7 @@ MODULES = (
     doctor,
     top,
     teleop,
+    record,
     completion,
 )
 

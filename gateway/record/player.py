@@ -1,0 +1,456 @@
+"""Play an MCAP recording back onto Zenoh, and summarise a file.
+
+A replay goes by default into the namespace ``replay`` (keys ``replay/feedback/...``),
+where it answers ``_gateway/info`` (backend ``replay``) and holds ``_gateway/alive``,
+so ``rgw echo``, ``rgw view`` and the SDK connect to it as to a robot. It refuses a
+namespace where a gateway is alive: a replay never publishes over a live robot's
+state. Command topics are not replayed unless asked (``commands=True``); with a live
+robot in the namespace, only they are, so a recorded session can drive a robot again.
+
+Pacing follows each message's ``log_time`` (the gateway's clock: simulated time for a
+simulator, see :mod:`gateway.record.recorder`) divided by ``rate``; ``step`` plays one
+message (0) or that many recorded seconds per step. A recording of a simulator also
+replays its clock: the recorded ``clock`` topic, or, if it was not recorded, a clock
+made from the messages' times, at most 100 Hz.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import heapq
+import itertools
+import json
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Final
+
+import msgspec
+import zenoh
+from mcap.reader import make_reader
+from mcap.records import Channel, Message
+
+from schemas import (
+    BY_NAME,
+    Clock,
+    EndpointInfo,
+    Event,
+    GatewayInfo,
+    GoalStatusArray,
+    Time,
+    message_type,
+)
+
+from ..transport import CODEC, QOS, Format, Node, PayloadError
+from ..transport.keys import gateway_key, key_of
+from ..transport.node import encoding_of
+from .channels import feedback_struct
+from .mcapfile import Scan, metadata_by_scan, scan, summary
+
+DEFAULT_NAMESPACE: Final = "replay"
+_REORDER_NS: Final = 2_000_000_000  # messages are at most this much out of order in a file
+
+
+class Refused(RuntimeError):
+    """The replay would publish over a live robot, or has nothing to publish."""
+
+
+@dataclass
+class Track:
+    """One channel of the file, as the player publishes it."""
+
+    topic: str
+    key: str
+    kind: str
+    schema_name: str
+    struct: type[msgspec.Struct] | None
+    qos: str
+
+    @property
+    def is_command(self) -> bool:
+        return self.kind == "sub"
+
+
+def track_of(ch: Channel, schema_name: str) -> Track:
+    meta = dict(ch.metadata)
+    kind = meta.get("kind", "pub")
+    plain = meta.get("plain_name", "")
+    key = meta.get("key") or ch.topic.lstrip("/")
+    e = BY_NAME.get(plain)
+    struct: type[msgspec.Struct] | None = None
+    if kind in ("pub", "sub") and e is not None:
+        struct = message_type(e)
+    elif kind == "feedback" and e is not None and e.kind == "act":
+        struct = feedback_struct(e.type)
+    elif kind == "status":
+        struct = GoalStatusArray
+    elif kind == "clock":
+        struct = Clock
+    elif kind == "events":
+        struct = Event
+    qos = meta.get("qos") or ("command" if kind == "sub" else "state")
+    return Track(ch.topic, key, kind, schema_name, struct, qos)
+
+
+@dataclass
+class TopicInfo:
+    topic: str
+    schema_name: str
+    kind: str
+    count: int = 0
+
+
+@dataclass
+class FileInfo:
+    """A recording's summary: what ``rgw play --info`` prints."""
+
+    path: Path
+    size: int
+    complete: bool
+    problem: str
+    messages: int
+    start_ns: int
+    end_ns: int
+    topics: dict[str, TopicInfo] = field(default_factory=dict)
+    metadata: dict[str, str] = field(default_factory=dict)
+    indexed: bool = True
+
+    @property
+    def duration(self) -> float:
+        return max(0.0, (self.end_ns - self.start_ns) / 1e9)
+
+    @property
+    def clock(self) -> str:
+        return self.metadata.get("clock", "wall")
+
+    def render(self) -> str:
+        lines = [
+            f"file:       {self.path} ({self.size:,} bytes)",
+            f"state:      {'complete' if self.complete else 'ends early: ' + self.problem}",
+            f"recorded:   {self.metadata.get('started_wall', '?')} from "
+            f"{self.metadata.get('backend', '?')} (clock {self.clock}, names "
+            f"{self.metadata.get('names', '?')}, namespace "
+            f"{self.metadata.get('namespace') or '(none)'})",
+            f"duration:   {self.duration:.3f} s ({self.start_ns / 1e9:.3f} .. "
+            f"{self.end_ns / 1e9:.3f} {'sim ' if self.clock == 'sim' else ''}s)",
+            f"messages:   {self.messages:,} on {len(self.topics)} topics",
+        ]
+        w = max((len(t) for t in self.topics), default=5)
+        for t in sorted(self.topics):
+            ti = self.topics[t]
+            rate = ti.count / self.duration if self.duration > 0 else 0.0
+            note = "  (command: replayed with --commands)" if ti.kind == "sub" else ""
+            lines.append(f"  {t:<{w}}  {ti.count:>8,}  {rate:8.1f} Hz  {ti.schema_name}{note}")
+        return "\n".join(lines)
+
+
+def file_info(path: str | Path) -> FileInfo:
+    """Summarise a file from its summary section, or by reading it when it has none
+    (cut short, or closed after a full disk). Raises NotMcap for other files."""
+    p = Path(path)
+    size = p.stat().st_size
+    s, meta = summary(p)
+    if s is not None and s.statistics is not None:
+        topics: dict[str, TopicInfo] = {}
+        for cid, ch in s.channels.items():
+            sc = s.schemas.get(ch.schema_id)
+            ti = topics.setdefault(
+                ch.topic,
+                TopicInfo(ch.topic, sc.name if sc else "", dict(ch.metadata).get("kind", "")),
+            )
+            ti.count += s.statistics.channel_message_counts.get(cid, 0)
+        st = s.statistics
+        return FileInfo(
+            p,
+            size,
+            True,
+            "",
+            st.message_count,
+            st.message_start_time,
+            st.message_end_time,
+            topics,
+            meta.get("robot_gateway", {}),
+        )
+    sc_state = Scan()
+    topics = {}
+    start, end = 0, 0
+    for ch, m in scan(p, sc_state):
+        schema = sc_state.schemas.get(ch.schema_id)
+        ti = topics.setdefault(
+            ch.topic,
+            TopicInfo(ch.topic, schema.name if schema else "", dict(ch.metadata).get("kind", "")),
+        )
+        ti.count += 1
+        start = m.log_time if sc_state.messages == 1 else min(start, m.log_time)
+        end = max(end, m.log_time)
+    problem = sc_state.problem
+    complete = sc_state.complete
+    if complete:  # readable to its end, but without a summary (closed after a full disk)
+        problem = "no summary (closed early, at its last complete chunk)"
+    return FileInfo(
+        p,
+        size,
+        complete,
+        problem,
+        sc_state.messages,
+        start,
+        end,
+        topics,
+        metadata_by_scan(p).get("robot_gateway", {}),
+        indexed=False,
+    )
+
+
+def ordered_messages(info: FileInfo, state: Scan) -> Iterator[tuple[Channel, Message]]:
+    """The file's messages in log-time order; stops cleanly at damage (``state``)."""
+    if info.indexed:
+        with info.path.open("rb") as f:
+            reader = make_reader(f)
+            try:
+                for sch, ch, m in reader.iter_messages(log_time_order=True):
+                    if ch.id not in state.channels:
+                        state.channels[ch.id] = ch
+                        if sch is not None:
+                            state.schemas[sch.id] = sch
+                    state.messages += 1
+                    yield ch, m
+            except Exception as e:
+                state.complete = False
+                state.problem = f"{type(e).__name__}: {e}"
+        return
+    # no index: the file is in arrival order, near enough; a heap puts it right
+    heap: list[tuple[int, int, Channel, Message]] = []
+    seq = itertools.count()
+    for ch, m in scan(info.path, state):
+        heapq.heappush(heap, (m.log_time, next(seq), ch, m))
+        while heap and heap[0][0] < m.log_time - _REORDER_NS:
+            _, _, c, mm = heapq.heappop(heap)
+            yield c, mm
+    while heap:
+        _, _, c, mm = heapq.heappop(heap)
+        yield c, mm
+
+
+@dataclass
+class PlayStats:
+    messages: int = 0
+    position: float = 0.0  # recorded seconds played
+    skipped_commands: int = 0
+    complete: bool = True
+    problem: str = ""
+    per_topic: dict[str, int] = field(default_factory=dict)
+
+
+class Player:
+    """Publishes a recording on ``node`` (whose namespace is where it plays).
+
+    ``rate`` scales time (2: twice as fast); ``step`` None plays in time, 0 one message
+    per ``step_input()`` call, S > 0 that many recorded seconds per call (which returns
+    False to stop). ``topics`` limits what is played (MCAP topic names).
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        info: FileInfo,
+        *,
+        rate: float = 1.0,
+        step: float | None = None,
+        commands: bool = False,
+        topics: list[str] | None = None,
+        step_input: Callable[[], bool] | None = None,
+        on_progress: Callable[[PlayStats], None] | None = None,
+    ) -> None:
+        if not rate > 0:
+            raise ValueError(f"rate must be > 0, got {rate}")
+        if step is not None and step < 0:
+            raise ValueError(f"step must be >= 0 seconds, got {step}")
+        self.node = node
+        self.info = info
+        self.rate = rate
+        self.step = step
+        self.commands = commands
+        self.topics = set(topics) if topics else None
+        self.step_input = step_input
+        self.on_progress = on_progress
+        self.fmt: Format = node.output_format
+        self.live_robot = ""
+        self._pubs: dict[int, Any] = {}
+        self._tracks: dict[int, Track] = {}
+        self._clock_pub: Any = None
+
+    # --- where it plays ----------------------------------------------------------------
+
+    def check_target(self) -> None:
+        """Refuse a namespace where a gateway is alive, unless only commands are sent."""
+        ns = self.node.namespace
+        alive = False
+        for reply in self.node.session.liveliness().get(gateway_key("alive", ns), timeout=1.0):
+            if reply.ok is not None:
+                alive = True
+        if not alive:
+            return
+        what = "a gateway"
+        try:
+            gi = self.node.query(gateway_key("info", ns), GatewayInfo, timeout=2.0)
+            what = "another replay" if gi.backend == "replay" else f"a live robot ({gi.backend})"
+        except Exception:
+            pass
+        where = f"namespace {ns!r}" if ns else "the root namespace"
+        if self.commands and what.startswith("a live robot"):
+            self.live_robot = what
+            return
+        raise Refused(
+            f"{what} is serving {where}: a replay never publishes over a robot's state; "
+            f"play into another namespace (--namespace, default {DEFAULT_NAMESPACE!r})"
+            + ("" if self.commands else ", or add --commands to send only its commands")
+        )
+
+    def _serve_info(self, played: list[Track]) -> None:
+        ns = self.node.namespace
+        recorded: dict[str, Any] = {}
+        with contextlib.suppress(ValueError):
+            recorded = json.loads(self.info.metadata.get("gateway_info", "{}"))
+        names = {t.topic for t in played}
+        eps = []
+        for e in recorded.get("endpoints", []):
+            n = e.get("name", "")
+            if n in names:
+                eps.append(
+                    EndpointInfo(
+                        name=n,
+                        key=key_of(n, ns),
+                        kind=e.get("kind", "pub"),
+                        type=e.get("type", ""),
+                        plain_name=e.get("plain_name", n),
+                    )
+                )
+        gi = GatewayInfo(
+            version=str(recorded.get("version", "")),
+            backend="replay",
+            clock=self.info.clock,
+            names=str(recorded.get("names", "sim")),
+            namespace=ns,
+            encoding=f"application/{self.fmt}",
+            endpoints=eps,
+        )
+        node = self.node
+        node.queryable(gateway_key("info", ns), lambda q, _p, fmt: node.reply(q, gi, fmt))
+        node.declare_token(gateway_key("alive", ns))
+
+    def _publisher(self, key: str, qos: str) -> Any:
+        # The class's priority, but blocking rather than dropping when a link is busy
+        # (images excepted): a replay is worth nothing if it loses messages, and unlike a
+        # robot it can afford to wait.
+        opts = dict(QOS.get(qos, QOS["state"]))
+        if qos != "image":
+            opts["congestion_control"] = zenoh.CongestionControl.BLOCK
+        return self.node._keep(
+            self.node.session.declare_publisher(
+                key_of(key, self.node.namespace), encoding=encoding_of(self.fmt), **opts
+            )
+        )
+
+    def _prepare(self, ch: Channel, state: Scan) -> Track:
+        sch = state.schemas.get(ch.schema_id)
+        t = track_of(ch, sch.name if sch else "")
+        self._tracks[ch.id] = t
+        return t
+
+    def _encode(self, t: Track, data: bytes) -> bytes:
+        if self.fmt == "json":
+            return data
+        if t.struct is not None:
+            try:
+                return CODEC.encode(CODEC.decode(data, t.struct, "json"), "msgpack")
+            except PayloadError:
+                pass  # a refused command, say: send what was sent
+        return msgspec.msgpack.encode(msgspec.json.decode(data))
+
+    # --- playing -----------------------------------------------------------------------
+
+    def run(self, stop: threading.Event | None = None) -> PlayStats:
+        stop = stop or threading.Event()
+        stats = PlayStats()
+        state = Scan()
+        if not self.live_robot:
+            self._serve_info(self._planned_tracks())
+        synth_clock = (
+            self.info.clock == "sim"
+            and not self.live_robot
+            and not any(t.kind == "clock" for t in self._planned_tracks())
+        )
+        t0_log: int | None = None
+        w0 = time.perf_counter()
+        last_clock = -(10**18)
+        step_until: int | None = None
+        last_report = 0.0
+        for ch, m in ordered_messages(self.info, state):
+            if stop.is_set():
+                break
+            t = self._tracks.get(ch.id) or self._prepare(ch, state)
+            if self.topics is not None and t.topic not in self.topics:
+                continue
+            if t.is_command and not self.commands:
+                stats.skipped_commands += 1
+                continue
+            if self.live_robot and not t.is_command:
+                continue
+            if t0_log is None:
+                t0_log = m.log_time
+            pos = m.log_time - t0_log
+            if self.step is not None:
+                if step_until is None or pos > step_until:
+                    if self.step_input is None or not self.step_input():
+                        break
+                    step_until = pos + int(self.step * 1e9)
+            else:
+                due = w0 + pos / 1e9 / self.rate
+                while not stop.is_set():
+                    left = due - time.perf_counter()
+                    if left <= 0:
+                        break
+                    stop.wait(min(left, 0.1))
+                if stop.is_set():
+                    break
+            pub = self._pubs.get(ch.id)
+            if pub is None:
+                pub = self._pubs[ch.id] = self._publisher(t.key, t.qos)
+            if synth_clock and m.log_time - last_clock >= 10_000_000:
+                self._put_clock(m.log_time)
+                last_clock = m.log_time
+            pub.put(self._encode(t, m.data))
+            stats.messages += 1
+            stats.per_topic[t.topic] = stats.per_topic.get(t.topic, 0) + 1
+            stats.position = pos / 1e9
+            if self.on_progress is not None:
+                now = time.perf_counter()
+                if now - last_report >= 0.1:
+                    last_report = now
+                    self.on_progress(stats)
+        stats.complete, stats.problem = state.complete, state.problem
+        if self.on_progress is not None:
+            self.on_progress(stats)
+        return stats
+
+    def _planned_tracks(self) -> list[Track]:
+        out = []
+        for t, ti in self.info.topics.items():
+            if self.topics is not None and t not in self.topics:
+                continue
+            if ti.kind == "sub" and not self.commands:
+                continue
+            out.append(Track(t, t.lstrip("/"), ti.kind, ti.schema_name, None, "state"))
+        return out
+
+    def _put_clock(self, t_ns: int) -> None:
+        if self._clock_pub is None:
+            self._clock_pub = self._publisher("clock", "state")
+        self._clock_pub.put(
+            CODEC.encode(
+                Clock(clock=Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)),
+                self.fmt,
+            )
+        )
