@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import json
 import queue
 import re
 import signal
@@ -28,6 +29,7 @@ from .output import Printer, builtins, check_field, output_options
 INFO_EXAMPLES = """
 rgw info                        # what the gateway on 127.0.0.1:7447 serves, as a table
 rgw info --json | jq '.endpoints[] | select(.available) | .name'
+rgw info /feedback/joint        # one endpoint, like `ros2 topic info`
 """
 ECHO_EXAMPLES = """
 rgw echo /feedback/joint        # decoded; indented on a terminal, JSON lines in a pipe
@@ -52,6 +54,9 @@ _AT = re.compile(r"(?P<msg>.*?)\s*-\s*at `\$\.?(?P<path>[^`]*)`$")
 
 def register(sub: Subparsers) -> None:
     i = command(sub, "info", "show what a running gateway serves", INFO_EXAMPLES)
+    i.add_argument(
+        "name", nargs="?", default=None, help="one endpoint: served name, type, availability"
+    )
     i.add_argument("--json", action="store_true", help="the raw _gateway/info reply, as JSON")
     client_options(i)
     i.set_defaults(func=cmd_info)
@@ -103,8 +108,13 @@ def check(msg: Any, type_: type[msgspec.Struct]) -> Any:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
+    e = None
+    if args.name is not None:
+        e = names.endpoint(args.name, ("pub", "sub", "srv", "act"))
     with connect(args) as robot:
         info: GatewayInfo = robot.info
+    if e is not None:
+        return _one(args.name, e, info, args.json)
     if args.json:
         print(msgspec.json.encode(info).decode())
         return OK
@@ -131,6 +141,31 @@ def cmd_info(args: argparse.Namespace) -> int:
     console.print(table)
     up = sum(1 for ep in info.endpoints if ep.available)
     console.print(f"{len(info.endpoints)} endpoints, {up} available")
+    return OK
+
+
+def _one(name: str, e: Any, info: GatewayInfo, as_json: bool) -> int:
+    """``rgw info NAME``: the endpoint as the catalog has it and as this gateway serves it."""
+    served = next(
+        (ep for ep in info.endpoints if ep.plain_name == e.name or ep.name == e.name), None
+    )
+    row = {
+        "name": e.name,
+        "served_as": served.name if served else "",
+        "key": served.key if served else "",
+        "kind": e.kind,
+        "type": e.type,
+        "available": bool(served and served.available),
+        "section": e.section,
+        "summary": e.summary,
+    }
+    if as_json:
+        print(json.dumps(row))
+    else:
+        for k, v in row.items():
+            print(f"{k + ':':<11} {v}")
+    if served is None or not served.available:
+        return UNAVAILABLE
     return OK
 
 

@@ -185,3 +185,13 @@ def test_unavailable_service_and_a_mode_switch(null_port: int, run: Run) -> None
     )
     assert code == exitcodes.OK, err
     assert "status: SUCCEEDED" in out and "100.0 %" in out
+
+
+def test_info_of_one_endpoint(null_port: int, run: Run) -> None:
+    ep = ("--connect", locator(null_port))
+    code, out, _ = run("info", "/supervisor/system_status", *ep)
+    assert code == exitcodes.OK and "available:  True" in out and "kind:       pub" in out
+    code, out, _ = run("info", "/feedback/joint", "--json", *ep)  # the null backend: none
+    assert code == exitcodes.UNAVAILABLE and json.loads(out)["available"] is False
+    code, _, err = run("info", "/feedback/joit", *ep)
+    assert code == exitcodes.USAGE and "did you mean /feedback/joint" in err

@@ -150,3 +150,43 @@ def test_teleop_drives_the_base(sim: tuple[str, ...]) -> None:
         timeout=60,
     )
     assert no_tty.returncode == exitcodes.USAGE and "--keys" in no_tty.stderr
+
+
+def test_a_progress_bar_on_a_terminal(sim: tuple[str, ...]) -> None:
+    import os
+    import pty
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "cli.main",
+            "action",
+            "/control/move_robot",
+            "{type: MoveJoint, motion_group: Torso, target: [0, 0.1, -0.1]}",
+            *sim,
+        ],
+        cwd=ROOT,
+        stdin=subprocess.DEVNULL,
+        stdout=slave,
+        stderr=subprocess.PIPE,
+        env={**os.environ, "COLUMNS": "100", "TERM": "xterm"},
+    )
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:  # the other end closed
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    assert proc.wait(timeout=60) == exitcodes.OK
+    assert proc.stderr is not None
+    proc.stderr.close()
+    screen = b"".join(chunks).decode(errors="replace")
+    assert "━" in screen and "100.0 %" in screen  # rich's bar, in percent
+    assert "status: SUCCEEDED" in screen
