@@ -303,7 +303,7 @@ def test_a_sleeping_robot_refuses_a_mode_switch(rig: Rig) -> None:
     assert rig.prop("EnableSleep", "1")[1] and rig.ctl.mode == RunMode.SLEEP
     for name, value in (("SwitchRunMode", "1"), ("SwitchRunMode", "0"), ("EnableDrag", "1")):
         _, ok, msg = rig.prop(name, value)
-        assert not ok and "EnableSleep" in msg, (name, msg)
+        assert not ok and msg.startswith("value: ") and "EnableSleep" in msg, (name, msg)
         assert rig.ctl.mode == RunMode.SLEEP
     assert rig.prop("EnableSleep", "0")[1] and rig.ctl.mode == RunMode.POSITION
 

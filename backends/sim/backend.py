@@ -19,9 +19,10 @@ import numpy as np
 from gateway.control.core import PROVIDES as CORE
 from gateway.control.core import RobotCore
 from gateway.control.kinematics import Kinematics
+from gateway.control.safety import Fault
 from gateway.robot import HOME, limits_from_description, mjcf
 from gateway.robot.parts import Tool
-from schemas import JOINT_NAMES
+from schemas import JOINT_NAMES, CommandError
 
 from . import world
 from .periphery import PROVIDES as PERIPHERY
@@ -29,6 +30,8 @@ from .periphery import Periphery
 from .robot import MujocoRobot
 
 PROVIDES = CORE | PERIPHERY
+#: what moves the base: refused during a protective stop
+BASE_COMMANDS = frozenset({"/control/cmd_vel", "/control/omni_chassis"})
 
 
 def parse_end_effector(spec: str) -> tuple[Tool, Tool]:
@@ -97,7 +100,16 @@ class SimBackend(RobotCore):
     def after_step(self, k: int, t: float) -> None:
         self.periphery.publish(k, t, self.hub)
 
+    def protective_stop(self, fault: Fault) -> None:
+        self.periphery.base.stop(self.robot.time)
+
     def on_command(self, name: str, msg: Any) -> None:
+        if name in BASE_COMMANDS and self.in_protective_stop():
+            raise CommandError(
+                "robot_error",
+                f"{name} refused: the robot is in a protective stop "
+                f"({self.controller.error}); set_property ClearError first",
+            )
         if name in PERIPHERY:
             self.periphery.on_command(name, msg)
         else:

@@ -97,6 +97,12 @@ class SwerveBase:
         self.speed_target = np.asarray(speeds, float)
         self.last_command = t
 
+    def stop(self, t: float) -> None:
+        """A protective stop: come to rest within the acceleration limits."""
+        self.mode = "twist"
+        self.twist_target = np.zeros(2)
+        self.last_command = t
+
     def measured(self) -> tuple[np.ndarray, np.ndarray]:
         """Steering angles (rad) and wheel speeds (m/s), as the motors report them."""
         return self.d.qpos[self.steer_q].copy(), self.d.qvel[self.drive_v] * WHEEL_RADIUS

@@ -18,6 +18,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from typing import Any, Final
 
 import numpy as np
@@ -90,6 +91,9 @@ class Controller:
         self.torques = np.zeros(N)
         self._thermal_k = 0
         self._stopper: Motion | None = None
+        #: called in the loop's thread on each fault, once the arms hold (the core stops
+        #: the rest of the robot and reports it)
+        self.on_fault: Callable[[Fault], None] | None = None
         #: When a list: the wall time (perf_counter) at which each stream frame reached
         #: the loop, the cycle whose torques first use it (for bench/control.py).
         self.frame_applied: list[float] | None = None
@@ -318,6 +322,8 @@ class Controller:
             m.finish(False, f"dropped: fault: {why}")
             goals.latest_errordrop = m.request_id
         self._hold_here()
+        if self.on_fault is not None:
+            self.on_fault(fault)
 
     def update(self, t: float, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, bool]:
         """One cycle: returns the joint torques and whether the motors are enabled."""

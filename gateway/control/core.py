@@ -44,7 +44,9 @@ from ..provider import Backend, GoalHandle, Hub
 from .controller import Controller, State
 from .kinematics import Kinematics
 from .limits import Limits
+from .modes import Status
 from .plant import Plant
+from .safety import Fault
 
 log = logging.getLogger("robot_gateway.core")
 
@@ -114,6 +116,7 @@ class RobotCore(Backend):
         self._hooks: list[Callable[[Any], None]] = []  # called each cycle (tests, viewer)
         self._tickets: dict[int, tuple[Any, Any]] = {}
         self._tickets_lock = threading.Lock()
+        self.controller.on_fault = self._protective_stop
 
     # --- clock and life -----------------------------------------------------------------
 
@@ -146,6 +149,25 @@ class RobotCore(Backend):
 
     def after_step(self, k: int, t: float) -> None:
         """Publish what else the backend has, once cycle ``k`` is done (loop thread)."""
+
+    def protective_stop(self, fault: Fault) -> None:
+        """Stop what else the backend drives (the base, say): the arms, torso and neck
+        already hold. Runs on the loop thread; until ClearError the backend refuses the
+        commands that would move it again (see :meth:`in_protective_stop`)."""
+
+    def in_protective_stop(self) -> bool:
+        """A fault holds the whole robot until set_property ClearError."""
+        return self.controller.status == Status.ERROR
+
+    def _protective_stop(self, fault: Fault) -> None:
+        self.protective_stop(fault)
+        self.hub.report(
+            STATE_FB,
+            "protective_stop",
+            f"protective stop: {fault.why} (motor error code {fault.code} on "
+            f"{JOINT_NAMES[fault.joint]}); the whole robot holds, the base included, "
+            "until set_property ClearError",
+        )
 
     def _loop(self) -> None:
         plant, ctl = self.plant, self.controller

@@ -66,9 +66,9 @@ def _refuse_drag_in_error(ctl: Controller) -> None:
 def _refuse_asleep(ctl: Controller, what: str) -> None:
     if ctl.requested_mode == RunMode.SLEEP:
         raise CommandError(
-            "value",
-            f'{what} refused: the robot sleeps (EnableSleep "0" wakes it first)',
             "robot_asleep",
+            f'{what} refused: the robot sleeps (EnableSleep "0" wakes it first)',
+            "value",
         )
 
 
