@@ -23,6 +23,7 @@ from . import (
     serve,
     teleop,
     top,
+    view,
 )
 from .catalog_cmds import all_types as all_types  # used by the schema tests
 from .exitcodes import (
@@ -48,6 +49,7 @@ MODULES = (
     top,
     teleop,
     record,
+    view,
     completion,
 )
 
