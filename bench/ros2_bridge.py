@@ -4,17 +4,22 @@
 
 * latency of ``/feedback/joint_sim`` (JointState, 20 joints) from publication to a ROS 2
   subscriber's callback: through the gateway and the bridge (Zenoh publication, bridge,
-  DDS) against a native rclpy publisher on the same DDS, at 200 Hz;
-* image throughput: 640x480 rgb8 frames back to back, through the bridge and native.
+  DDS) against a native rclpy publisher on the same DDS, at 200 Hz, interleaved (the
+  native message half a period after the gateway's, so that neither waits on the other);
+* the age of 640x480 rgb8 images at 60 Hz offered, through the bridge and native.
 
-Everything runs in this process (gateway with no robot, bridge, ROS nodes) so one clock
-stamps both ends; the stamp travels in ``header.stamp``.
+The gateway (no robot: this script publishes for it) and the ROS nodes run in this
+process; the bridge runs as deployed, ``rgw ros2-bridge`` in a process of its own.
+``time.perf_counter`` is CLOCK_MONOTONIC, one clock for every process, so the stamp in
+``header.stamp`` gives the age at the subscriber. The bridge's log is checked for
+errors and for a clean exit at the end.
 """
 
 from __future__ import annotations
 
 import os
 import socket
+import subprocess
 import sys
 import threading
 import time
@@ -34,8 +39,9 @@ from sensor_msgs.msg import JointState as RosJointState
 import schemas as S
 from backends import NullBackend
 from bench.common import machine
-from gateway.ros2.bridge import Bridge
 from gateway.server import Gateway
+
+ROOT = Path(__file__).resolve().parent.parent
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -76,50 +82,89 @@ def spin(executor: SingleThreadedExecutor, stop: threading.Event) -> None:
             return
 
 
+def native_publisher(t0: float, n: int, rate: float, t1: float, frames: int) -> None:
+    """The baseline, in a process of its own as a native ROS driver would be: JointState
+    at ``t0 + (k + 0.5) / rate``, then images at ``t1 + (k + 0.5) / 60``."""
+    rclpy.init()
+    node = Node("bench_native")
+    joints = node.create_publisher(RosJointState, "/bench/joint_native", RELIABLE)
+    images = node.create_publisher(RosImage, "/bench/image_native", qos_profile_sensor_data)
+    names = list(S.JOINT_NAMES)
+    for k in range(n):
+        m = RosJointState(name=names, position=[0.1] * 20, velocity=[0.0] * 20, effort=[0.0] * 20)
+        time.sleep(max(0.0, t0 + (k + 0.5) / rate - time.perf_counter()))
+        st = stamp_now()
+        m.header.stamp.sec, m.header.stamp.nanosec = st.sec, st.nanosec
+        joints.publish(m)
+    data = bytes(640 * 480 * 3)
+    for k in range(frames):
+        time.sleep(max(0.0, t1 + (k + 0.5) / 60 - time.perf_counter()))
+        images.publish(_ros_image(data))
+    time.sleep(0.5)
+    node.destroy_node()
+    rclpy.shutdown()
+
+
 def main() -> None:
-    n, rate = 2000, 200.0
+    n, rate, frames = 2000, 200.0, 200
     rclpy.init()
     port = free_port()
     gw = Gateway(NullBackend(), listen=[f"tcp/127.0.0.1:{port}"], names="sim")
     # the null backend publishes nothing: this benchmark publishes for it
     joint_pub = gw.node.publisher("/feedback/joint_sim", "state")
     image_pub = gw.node.publisher("/camera/left_eye", "image")
-    bridge = Bridge([f"tcp/127.0.0.1:{port}"], node_name="bench_bridge")
-    bridge_thread = bridge.start()
-    sub_node, pub_node = Node("bench_listener"), Node("bench_native")
+    log_path = Path(os.environ.get("TMPDIR", "/tmp")) / f"rgw-bench-bridge-{os.getpid()}.log"
+    log = log_path.open("w")
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    bridge = subprocess.Popen(
+        [sys.executable, "-m", "cli.main", "ros2-bridge", "--connect", f"tcp/127.0.0.1:{port}"],
+        cwd=ROOT,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    deadline = time.monotonic() + 60
+    while "endpoints bridged" not in log_path.read_text():
+        assert bridge.poll() is None and time.monotonic() < deadline, log_path.read_text()
+        time.sleep(0.05)
+    sub_node = Node("bench_listener")
     ex = SingleThreadedExecutor()
     ex.add_node(sub_node)
     stop = threading.Event()
-    threading.Thread(target=spin, args=(ex, stop), daemon=True).start()
+    spinner = threading.Thread(target=spin, args=(ex, stop), daemon=True)
+    spinner.start()
     via_bridge = Listener(sub_node, RosJointState, "/feedback/joint_sim", RELIABLE)
     native = Listener(sub_node, RosJointState, "/bench/joint_native", RELIABLE)
-    native_pub = pub_node.create_publisher(RosJointState, "/bench/joint_native", RELIABLE)
+    img_bridge = Listener(sub_node, RosImage, "/camera/left_eye", qos_profile_sensor_data)
+    img_native = Listener(sub_node, RosImage, "/bench/image_native", qos_profile_sensor_data)
+    t0 = time.perf_counter() + 4.0  # discovery, and the bridge's Zenoh subscriptions on demand
+    t1 = t0 + n / rate + 1.0
+    native_proc = subprocess.Popen(
+        [sys.executable, __file__, "--native", *map(str, (t0, n, rate, t1, frames))],
+        cwd=ROOT,
+        env=env,
+    )
     names = list(S.JOINT_NAMES)
     try:
-        time.sleep(2.0)  # discovery
-        t0 = time.perf_counter()
         for k in range(n):
-            time.sleep(max(0.0, t0 + k / rate - time.perf_counter()))
-            joint_pub.put(
-                S.JointState(
-                    header=S.Header(stamp=stamp_now()),
-                    name=names,
-                    position=[0.1] * 20,
-                    velocity=[0.0] * 20,
-                    effort=[0.0] * 20,
-                )
-            )
-            m = RosJointState(
+            msg = S.JointState(
                 name=names, position=[0.1] * 20, velocity=[0.0] * 20, effort=[0.0] * 20
             )
-            st = stamp_now()
-            m.header.stamp.sec, m.header.stamp.nanosec = st.sec, st.nanosec
-            native_pub.publish(m)
+            time.sleep(max(0.0, t0 + k / rate - time.perf_counter()))
+            msg.header.stamp = stamp_now()
+            joint_pub.put(msg)
+        data = bytes(640 * 480 * 3)
+        for k in range(frames):
+            img = S.Image(height=480, width=640, encoding="rgb8", step=1920, data=data)
+            time.sleep(max(0.0, t1 + k / 60 - time.perf_counter()))
+            img.header.stamp = stamp_now()
+            image_pub.put(img)
+        native_proc.wait(timeout=60)
         time.sleep(0.5)
         print(f"# ros2 bridge: {machine()}, RMW {os.environ.get('RMW_IMPLEMENTATION', 'default')}")
         for label, lst in (
             ("through the gateway's Zenoh and the bridge", via_bridge),
-            ("native rclpy publisher", native),
+            ("native rclpy publisher (another process)", native),
         ):
             a = np.array(lst.lat[100:]) * 1e6
             print(
@@ -128,47 +173,34 @@ def main() -> None:
             )
         ratio = np.median(via_bridge.lat[100:]) / np.median(native.lat[100:])
         print(f"  ratio of medians: {ratio:.2f}")
-
-        frames = 200
-        img_bridge = Listener(sub_node, RosImage, "/camera/left_eye", qos_profile_sensor_data)
-        img_native = Listener(sub_node, RosImage, "/bench/image_native", qos_profile_sensor_data)
-        img_pub = pub_node.create_publisher(
-            RosImage, "/bench/image_native", qos_profile_sensor_data
-        )
-        time.sleep(2.0)
-        data = bytes(640 * 480 * 3)
-        for label, send, lst in (
-            (
-                "through the bridge",
-                lambda: image_pub.put(
-                    S.Image(
-                        header=S.Header(stamp=stamp_now()),
-                        height=480,
-                        width=640,
-                        encoding="rgb8",
-                        step=1920,
-                        data=data,
-                    )
-                ),
-                img_bridge,
-            ),
-            ("native rclpy", lambda: img_pub.publish(_ros_image(data)), img_native),
-        ):
-            t = time.perf_counter()
-            for _ in range(frames):
-                send()
-                time.sleep(1 / 60)  # a camera's pace: 60 Hz offered
-            time.sleep(0.5)
-            wall = time.perf_counter() - t - 0.5
+        ages = []
+        for label, lst in (("through the bridge", img_bridge), ("native rclpy", img_native)):
+            ages.append(np.median(lst.lat) * 1e3)
             print(
-                f"- 640x480 rgb8 at 60 Hz offered, {label}: {lst.count / wall:.1f} frames/s "
-                f"received ({lst.count}/{frames}), median age "
-                f"{np.median(lst.lat) * 1e3:.1f} ms"
+                f"- 640x480 rgb8 at 60 Hz offered, {label}: {lst.count}/{frames} received, "
+                f"median age {ages[-1]:.1f} ms"
             )
+        print(f"  ratio of medians: {ages[0] / ages[1]:.2f}")
     finally:
         stop.set()
-        bridge.close()
-        bridge_thread.join(timeout=2)
+        if native_proc.poll() is None:
+            native_proc.kill()
+            native_proc.wait()
+        bridge.terminate()
+        code = bridge.wait(timeout=20)
+        log.close()
+        text = log_path.read_text()
+        problems = [
+            line
+            for line in text.splitlines()
+            if "terminate called" in line or "Traceback" in line or "ERROR" in line
+        ]
+        print(f"- bridge exit status {code}; {len(problems)} problem lines in its log")
+        for line in problems:
+            print(f"  {line}")
+        spinner.join(timeout=2)
+        ex.shutdown()
+        sub_node.destroy_node()
         gw.close()
         rclpy.shutdown()
 
@@ -182,4 +214,8 @@ def _ros_image(data: bytes) -> RosImage:
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:2] == ["--native"]:
+        a = sys.argv[2:]
+        native_publisher(float(a[0]), int(a[1]), float(a[2]), float(a[3]), int(a[4]))
+    else:
+        main()

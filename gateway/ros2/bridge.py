@@ -7,8 +7,20 @@ becomes a Zenoh query (a ``reply_err`` becomes ``success = false`` with the code
 the reason in ``message``, where the response has those fields); an action goal becomes
 a Zenoh goal, with its feedback, cancel and result. ``/clock`` comes from the simulator.
 
-Endpoints whose interface package is not built here are listed at start-up with the
-reason and skipped; the rest are served.
+Endpoints whose interface package is not built here (``rgw ros2-interfaces install``)
+are listed at start-up with the reason and skipped; the rest are served.
+
+Every ROS publisher is declared at start-up, so that ``ros2 topic list`` shows the whole
+robot; the Zenoh subscription behind it exists only while a ROS subscriber does (the
+publishers' subscription counts are polled every ``WATCH_PERIOD``), so a camera nobody
+watches in ROS is not rendered for the bridge. Each topic's decoder and converter are
+built once (:mod:`.convert`); a sample crosses as decode, one generated function, publish.
+
+A refused service call (the gateway's ``reply_err``) becomes ``success = false`` with
+``[code] reason`` in ``message`` where the ROS response has those fields (Trigger, the
+map services); the document's types without them (SetProperty, Empty) keep their
+defaults (SetProperty's ``request_id`` 0: no id was taken), and the bridge logs the
+reason.
 
 QoS: images, lidars, IMU and camera info are sensor data (best effort, depth 5); state,
 commands and the clock are reliable (depth 10).
@@ -19,6 +31,7 @@ commands and the clock are reliable (depth 10).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
@@ -35,7 +48,6 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from gateway.client import Robot, connect
 from gateway.transport import CODEC, ActionClient, GoalRejected, ServiceError, format_of
-from gateway.transport.node import _bytes
 from schemas import (
     ACTIONS,
     BY_NAME,
@@ -47,11 +59,22 @@ from schemas import (
 )
 from schemas import message_type as struct_of_topic
 
-from .convert import InterfaceMissing, fill_ros, from_ros, ros_class, to_ros
+from .convert import (
+    InterfaceMissing,
+    fill_ros,
+    from_ros,
+    from_ros_converter,
+    ros_class,
+    to_ros,
+    to_ros_converter,
+    wire_view,
+)
 
 log = logging.getLogger("robot_gateway.ros2")
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: Seconds between looks at the ROS subscription counts of the bridged topics.
+WATCH_PERIOD = 0.1
 
 
 def qos_for(kind: str) -> QoSProfile:
@@ -70,7 +93,8 @@ class Bridge:
         args: list[str] | None = None,
     ) -> None:
         self.robot: Robot = connect(list(connect_to), namespace=namespace, timeout=timeout)
-        if not rclpy.ok():
+        self._owns_rclpy = not rclpy.ok()
+        if self._owns_rclpy:
             rclpy.init(args=args)
         self._ros_ns = f"/{namespace}" if namespace else ""
         self.node = RosNode(node_name)
@@ -78,6 +102,7 @@ class Bridge:
         self.served: dict[str, str] = {}
         self.skipped: dict[str, str] = {}
         self._keep: list[Any] = []
+        self._lazy: list[_LazyTopic] = []
         self._stop = threading.Event()
         for ep in self.robot.info.endpoints:
             try:
@@ -97,6 +122,8 @@ class Bridge:
         log.info("bridging %d endpoints of %s", len(self.served), self.robot.info.backend)
         self.executor = MultiThreadedExecutor(num_threads=8)
         self.executor.add_node(self.node)
+        self._watcher = threading.Thread(target=self._watch, name="ros2-bridge-watch", daemon=True)
+        self._watcher.start()
 
     def ros_name(self, name: str) -> str:
         return self._ros_ns + name
@@ -118,28 +145,17 @@ class Bridge:
         self, name: str, cls: Any, struct: type[msgspec.Struct], qos: QoSProfile
     ) -> None:
         pub = self.node.create_publisher(cls, self.ros_name(name), qos)
-
-        failed: list[int] = []
-
-        def on_sample(sample: Any) -> None:
-            body = _bytes(sample.payload)
-            try:
-                msg = CODEC.decode(body, struct, format_of(str(sample.encoding), body))
-                pub.publish(to_ros(msg, cls))
-            except Exception:
-                if not failed:  # once, not at the topic's rate
-                    log.exception("%s: could not bridge a sample to ROS", name)
-                failed.append(1)
-
-        self._keep.append(
-            self.robot.node.session.declare_subscriber(self.robot.node.key(name), on_sample)
-        )
+        view = wire_view(struct)  # decoded without copies or second checks
+        self._lazy.append(_LazyTopic(self, name, pub, to_ros_converter(view, cls), view))
 
     def _topic_in(self, name: str, cls: Any, struct: type[msgspec.Struct], qos: QoSProfile) -> None:
         zpub = self.robot.node.publisher(name, "command")
 
+        convert = from_ros_converter(cls, struct)
+        encode = CODEC.encode
+
         def on_ros(msg: Any) -> None:
-            zpub.put_bytes(CODEC.encode(from_ros(msg, struct)))
+            zpub.put_bytes(encode(convert(msg)))
 
         self._keep.append(
             self.node.create_subscription(
@@ -151,8 +167,10 @@ class Bridge:
         srv = SERVICES[type_name]
         key = self.robot.node.key(name)
 
+        read = from_ros_converter(cls.Request, srv.Request)
+
         def on_call(request: Any, response: Any) -> Any:
-            req = from_ros(request, srv.Request)
+            req = read(request)
             try:
                 fill_ros(response, self.robot.node.query(key, srv.Response, req, timeout=30))
             except (ServiceError, TimeoutError) as e:
@@ -271,20 +289,91 @@ class Bridge:
         t.start()
         return t
 
+    def _watch(self) -> None:
+        """Follow the ROS subscribers: a Zenoh subscription only while one exists."""
+        while not self._stop.wait(WATCH_PERIOD):
+            for topic in self._lazy:
+                try:
+                    topic.update()
+                except Exception:  # a shutting-down rclpy or Zenoh: the next look retries
+                    log.debug("%s: subscription update failed", topic.name, exc_info=True)
+
     def close(self) -> None:
+        """Stop serving; every thread the bridge started ends before this returns."""
+        if self._stop.is_set():
+            return
         self._stop.set()
+        self._watcher.join(timeout=2)
+        for topic in self._lazy:
+            topic.stop()
         for k in self._keep:
             try:
                 if hasattr(k, "undeclare"):
                     k.undeclare()
+                elif hasattr(k, "destroy"):
+                    k.destroy()
             except Exception:
                 pass
-        self.executor.shutdown(timeout_sec=1.0)
+        self.executor.shutdown(timeout_sec=2.0)
         self.node.destroy_node()
         self.robot.close()
+        if self._owns_rclpy and rclpy.ok():
+            rclpy.shutdown()
 
     def __enter__(self) -> Bridge:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class _LazyTopic:
+    """A topic from the robot: its ROS publisher, and a Zenoh subscriber while needed."""
+
+    def __init__(
+        self,
+        bridge: Bridge,
+        name: str,
+        pub: Any,
+        convert: Any,
+        struct: type[msgspec.Struct],
+    ) -> None:
+        self.bridge, self.name, self.pub = bridge, name, pub
+        self.key = bridge.robot.node.key(name)
+        self.sub: Any = None
+        self.failed = 0
+        publish = pub.publish
+        decoders = {f: CODEC.decoder(struct, f) for f in ("msgpack", "json")}
+
+        def on_sample(sample: Any) -> None:
+            body = sample.payload.to_bytes()
+            try:
+                msg = decoders[format_of(str(sample.encoding), body)].decode(body)
+                publish(convert(msg))
+            except Exception:
+                if not self.failed:  # once, not at the topic's rate
+                    log.exception("%s: could not bridge a sample to ROS", name)
+                self.failed += 1
+
+        self._on_sample = on_sample
+        self._lock = threading.Lock()
+
+    def update(self) -> None:
+        wanted = self.pub.get_subscription_count() > 0
+        with self._lock:
+            if wanted and self.sub is None and not self.bridge._stop.is_set():
+                self.sub = self.bridge.robot.node.session.declare_subscriber(
+                    self.key, self._on_sample
+                )
+                log.debug("%s: a ROS subscriber appeared: subscribed on Zenoh", self.name)
+            elif not wanted and self.sub is not None:
+                self.sub.undeclare()
+                self.sub = None
+                log.debug("%s: no ROS subscriber left: unsubscribed on Zenoh", self.name)
+
+    def stop(self) -> None:
+        with self._lock:
+            if self.sub is not None:
+                with contextlib.suppress(Exception):  # Zenoh may be closing already
+                    self.sub.undeclare()
+                self.sub = None
