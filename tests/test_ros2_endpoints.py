@@ -169,7 +169,8 @@ def test_command_reaches_the_gateway_and_is_refused_alike(
     _, _, robot = stack
     cls, struct = ros_cls(e.type), message_type(e)
     sample = rich(struct)
-    events = robot.events()
+    got_events: list[Any] = []
+    events = robot.events(got_events.append)
     seen: list[Any] = []
     raw = robot.node.session.declare_subscriber(
         robot.node.key(name), lambda s: seen.append(msgspec.msgpack.decode(s.payload.to_bytes()))
@@ -183,11 +184,11 @@ def test_command_reaches_the_gateway_and_is_refused_alike(
             if not mine[0]:
                 zpub.put(CODEC.encode(sample))
                 mine[0] = 1
-            return any(ev.source == name for ev in events_of(events))
+            return any(ev.source == name for ev in got_events)
 
         assert spin_until(ros, from_zenoh, timeout=20), f"{name}: refused without an event"
-        via_zenoh = [ev for ev in events_of(events) if ev.source == name][-1]
-        n_before = len(events_of(events))
+        via_zenoh = [ev for ev in got_events if ev.source == name][-1]
+        n_before = len(got_events)
         from gateway.ros2.convert import to_ros, wire_view
 
         msg = to_ros(msgspec.convert(sample, wire_view(struct)), cls)
@@ -196,11 +197,11 @@ def test_command_reaches_the_gateway_and_is_refused_alike(
         def from_ros() -> bool:
             pub.publish(msg)  # until DDS has matched the bridge's subscription
             return any(same(s, sample) for s in seen) and any(
-                ev.source == name for ev in events_of(events)[n_before:]
+                ev.source == name for ev in got_events[n_before:]
             )
 
         assert spin_until(ros, from_ros, timeout=30), f"{name}: {seen[-1:]} != {sample}"
-        via_ros = [ev for ev in events_of(events)[n_before:] if ev.source == name][-1]
+        via_ros = [ev for ev in got_events[n_before:] if ev.source == name][-1]
         assert (via_ros.code, via_ros.field, via_ros.message) == (
             via_zenoh.code,
             via_zenoh.field,
@@ -211,10 +212,6 @@ def test_command_reaches_the_gateway_and_is_refused_alike(
         zpub.undeclare()
         raw.undeclare()
         events.close()
-
-
-def events_of(sub: Any) -> list[Any]:
-    return list(sub._buf)
 
 
 # --- services ---------------------------------------------------------------------------
