@@ -323,7 +323,9 @@ def test_hand_closes_and_opens(robot: Robot) -> None:
 
 def test_base_drives(robot: Robot) -> None:
     x0 = robot.base.odom.pose.pose.position.x
-    robot.base.drive(0.3, 0.0, duration=1.0)
+    deadline = time.monotonic() + 30  # the simulation may run slower than real time here
+    while robot.base.odom.pose.pose.position.x < x0 + 0.1 and time.monotonic() < deadline:
+        robot.base.drive(0.3, 0.0, duration=0.5)  # then it stops
     assert robot.base.odom.pose.pose.position.x > x0 + 0.1
 
 

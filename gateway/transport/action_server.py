@@ -2,8 +2,16 @@
 feedback, status.
 
 One :class:`ActionServer` per action name; each accepted goal runs ``execute(handle)``
-on a thread of its own, so several goals run at once and a goal may last as long as it
-needs. ``get_result`` is answered when the goal ends: the query is held, not polled.
+on a worker of the action's pool, so several goals run at once and a goal may last as
+long as it needs. At most ``max_active`` goals are in flight per action (beyond, a goal
+is refused with the reason), so the pool never grows past that: no thread per goal.
+``get_result`` is answered when the goal ends: the query is held, not polled. The
+status list carries the goals in flight and those that ended in the last ``linger_s``
+seconds (results stay for ``get_result`` much longer), so it does not grow with history.
+
+A goal is refused before ``accept`` is called for anything the server can tell by
+itself (a malformed request, a goal_id in use, the cap): ``accept`` may take the goal's
+place in a queue, so it is the last check, and a refusal never holds a place.
 The client side is :mod:`.action_client`.
 
 >>> def execute(goal):                           # doctest: +SKIP
@@ -23,6 +31,7 @@ import time
 import uuid
 from collections import OrderedDict
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import msgspec
@@ -63,6 +72,9 @@ from .node import Node, encoding_of
 log = logging.getLogger("robot_gateway.actions")
 
 Clock = Callable[[], Time]
+
+#: At most this many ended goals stay on the status list (for ``linger_s`` at most).
+LINGER_MAX = 8
 
 
 class ServerGoal:
@@ -123,7 +135,9 @@ class ActionServer:
     exception aborts the goal. ``accept(goal)``
     may raise GoalRejected (or a PayloadError) to refuse a goal before it starts;
     ``on_cancel(goal)`` may return False to refuse a cancel. Terminal goals are kept for
-    ``retain_s`` seconds (at most ``retain`` of them) so late ``get_result`` calls work.
+    ``retain_s`` seconds (at most ``retain`` of them) so late ``get_result`` calls work,
+    and listed on the status topic for ``linger_s`` seconds after they end.
+    ``max_active`` caps the goals in flight (and the workers that run them).
     """
 
     def __init__(
@@ -138,6 +152,8 @@ class ActionServer:
         retain_s: float = 900.0,
         retain: int = 1000,
         key_name: str | None = None,
+        max_active: int = 32,
+        linger_s: float = 1.0,
     ) -> None:
         self.node = node
         self.name = name
@@ -151,6 +167,11 @@ class ActionServer:
         self._goals: OrderedDict[str, ServerGoal] = OrderedDict()
         self._ended_at: dict[str, float] = {}
         self._lock = threading.RLock()
+        self._max_active = max_active
+        self._linger_s = linger_s
+        self._active = 0  # goals admitted whose execute has not returned
+        self._pending: set[str] = set()  # goal ids being accepted right now
+        self._pool = ThreadPoolExecutor(max_workers=max_active, thread_name_prefix="rgw-goal")
         ns = node.namespace
         kn = key_name or name
         self._feedback_pub = node.session.declare_publisher(
@@ -184,15 +205,11 @@ class ActionServer:
             return refuse(e.message)
         try:
             goal = CODEC.decode(bytes(req.goal), self.action.Goal, fmt)
-            if self._accept is not None:
-                self._accept(goal)
         except PayloadError as e:
             return refuse(f"goal.{e.message}" if e.field else e.message)
-        except GoalRejected as e:
-            return refuse(str(e))
         goal_id = req.goal_id or uuid.uuid4().hex
-        with self._lock:
-            if goal_id in self._goals:
+        with self._lock:  # what the server can tell by itself comes before accept
+            if goal_id in self._goals or goal_id in self._pending:
                 self.node.reply(
                     query,
                     SendGoalResponse(
@@ -204,16 +221,48 @@ class ActionServer:
                     fmt,
                 )
                 return
+            if self._active + len(self._pending) >= self._max_active:
+                return refuse(
+                    f"{self.name}: {self._max_active} goals in flight, the most it takes; "
+                    "wait for one to end"
+                )
+            self._pending.add(goal_id)
+        try:
+            if self._accept is not None:
+                self._accept(goal)  # the last check: it may take the goal's place in line
+        except (PayloadError, GoalRejected) as e:
+            self._unpend(goal_id)
+            msg = f"goal.{e.message}" if isinstance(e, PayloadError) and e.field else e.message
+            return refuse(msg)
+        except BaseException:
+            self._unpend(goal_id)
+            raise
+        with self._lock:
+            self._pending.discard(goal_id)
             handle = ServerGoal(self, goal_id, goal, stamp)
             self._goals[goal_id] = handle
+            self._active += 1
             self._prune()
-        self.node.reply(query, SendGoalResponse(accepted=True, goal_id=goal_id, stamp=stamp), fmt)
-        self._publish_status()
-        threading.Thread(
-            target=self._run, args=(handle,), daemon=True, name=f"goal-{goal_id[:8]}"
-        ).start()
+        try:
+            self.node.reply(
+                query, SendGoalResponse(accepted=True, goal_id=goal_id, stamp=stamp), fmt
+            )
+        finally:  # accepted: it runs, even if the reply could not go out
+            self._publish_status()
+            self._pool.submit(self._run, handle)
+
+    def _unpend(self, goal_id: str) -> None:
+        with self._lock:
+            self._pending.discard(goal_id)
 
     def _run(self, handle: ServerGoal) -> None:
+        try:
+            self._run_one(handle)
+        finally:
+            with self._lock:
+                self._active -= 1
+
+    def _run_one(self, handle: ServerGoal) -> None:
         if handle.status == STATUS_ACCEPTED:
             self._set_status(handle, STATUS_EXECUTING)
         try:
@@ -346,9 +395,15 @@ class ActionServer:
         with self._lock:
             if self._closed:
                 return
-            lst = [
+            now = time.monotonic()
+            ended = sorted((t, g) for g, t in self._ended_at.items() if now - t <= self._linger_s)[
+                -LINGER_MAX:
+            ]
+            recent = {g for _, g in ended}
+            lst = [  # in flight, or among the last few to end: finished goals retire
                 GoalStatus(goal_id=h.goal_id, stamp=h.stamp, status=h.status)
                 for h in self._goals.values()
+                if h.is_active or h.goal_id in recent
             ]
         fmt = self.node.output_format
         self._put(self._status_pub, CODEC.encode(GoalStatusArray(status_list=lst), fmt), fmt)
@@ -358,6 +413,7 @@ class ActionServer:
         self._closed = True
         for h in self.goals():
             h._cancel.set()
+        self._pool.shutdown(wait=False)
 
     def goals(self) -> list[ServerGoal]:
         with self._lock:

@@ -27,6 +27,10 @@ _MSGPACK_MIMES: Final = frozenset({"application/msgpack", "application/x-msgpack
 
 T = TypeVar("T")
 
+#: How deep a payload may nest; deeper is malformed (msgspec's own limit, Python's
+#: recursion limit, is what stops it).
+MAX_DEPTH: Final = 1000
+
 __all__ = ["CODEC", "Codec", "Format", "PayloadError", "format_of", "translate"]
 
 
@@ -145,6 +149,13 @@ class Codec:
             raise translate(e, type_) from e
         except msgspec.DecodeError as e:
             raise PayloadError("malformed", f"payload is not valid {fmt}: {e}") from e
+        except RecursionError:
+            # msgspec stops at the interpreter's recursion limit (about 1000 levels);
+            # every type of the interface nests a few levels only.
+            raise PayloadError(
+                "malformed",
+                f"payload nests deeper than {MAX_DEPTH} levels (arrays or maps in arrays ...)",
+            ) from None
 
 
 #: One shared codec: its decoders are thread-safe and worth reusing.

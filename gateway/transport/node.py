@@ -131,6 +131,7 @@ class Node:
         self._lock = threading.Lock()
         self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="rgw-svc")
         self._events: Publisher | None = None
+        self._reply_keys: dict[int, str] = {}
         self._closed = False
         #: Timers for retries and re-asks (one thread for the whole node, started on use).
         self.scheduler = Scheduler("rgw-timer")
@@ -270,15 +271,24 @@ class Node:
         key: str,
         fn: Callable[[zenoh.Query, bytes, Format], None],
         input_limit: InputClass | None = None,
+        exact: bool | None = None,
     ) -> zenoh.Queryable[Any]:
         """A queryable whose work runs on the worker pool with the decoded format.
 
         A payload longer than its class allows (``input_limit``, by default the class
         of ``key``: a service, a goal, an action request) is refused by its length
-        before it is copied: ``reply_err`` ``too_large``, or a goal not accepted."""
+        before it is copied: ``reply_err`` ``too_large``, or a goal not accepted.
+
+        It acts only on a query for exactly ``key``: a wildcard query (``**``, what a
+        Zenoh explorer sends) gets ``reply_err`` code ``bad_key`` and changes nothing.
+        ``exact=False`` lets a read-only one answer wildcards; by default only
+        ``_gateway/info`` does.
+        """
         default = self.output_format
         klass = input_limit or input_class(key)
         limit = INPUT_LIMITS[klass]
+        if exact is None:
+            exact = key != gateway_key("info", self.namespace)
 
         def on_query(query: zenoh.Query) -> None:
             z = query.payload
@@ -288,6 +298,15 @@ class Node:
                 return
             payload = _bytes(z)
             fmt = query_format(query, payload, default)
+            if str(query.key_expr) != key and not exact:
+                self._reply_keys[id(query)] = key
+            elif exact and str(query.key_expr) != key:
+                msg = (
+                    f"{key} acts only on a query for its exact key, not {query.key_expr}: "
+                    "nothing was done"
+                )
+                self._pool.submit(self.reply_err, query, "bad_key", msg, "", fmt)
+                return
             self._pool.submit(self._guarded, fn, query, payload, fmt)
 
         return self._keep(self.session.declare_queryable(key, on_query))
@@ -339,14 +358,17 @@ class Node:
         self.reply(query, resp, fmt)
 
     def reply(self, query: zenoh.Query, obj: object, fmt: Format) -> None:
+        # A wildcard query (only _gateway/info takes one) is answered on the real key.
+        key = self._reply_keys.pop(id(query), None) or query.key_expr
         try:
-            query.reply(query.key_expr, CODEC.encode(obj, fmt), encoding=encoding_of(fmt))
+            query.reply(key, CODEC.encode(obj, fmt), encoding=encoding_of(fmt))
         finally:
             query.drop()
 
     def reply_err(
         self, query: zenoh.Query, code: str, message: str, field: str, fmt: Format
     ) -> None:
+        self._reply_keys.pop(id(query), None)
         err = ErrorReply(code=code, message=clip(message), field=clip(field, FIELD_LIMIT))
         try:
             query.reply_err(
@@ -396,8 +418,10 @@ class Node:
     ) -> None:
         """Ask ``key`` without blocking: ``on_reply`` runs for each reply and ``on_done``
         once the query has ended (answered, timed out, or nobody there), both on Zenoh's
-        thread. Decode a reply with :meth:`decode_reply`."""
-        self._get(key, request, timeout, fmt, zenoh.handlers.Callback(on_reply, on_done))
+        thread (directly: an indirect callback would cost a Python thread per query in
+        flight), so both must be short. Decode a reply with :meth:`decode_reply`."""
+        handler = zenoh.handlers.Callback(on_reply, on_done, indirect=False)
+        self._get(key, request, timeout, fmt, handler)
 
     def _get(
         self,
