@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -342,3 +343,25 @@ def test_async_parts(sim: Any) -> None:
             return res.success, ok
 
     assert asyncio.run(main()) == (True, True)
+
+
+def test_closing_the_client_ends_what_waits(sim: Any) -> None:
+    robot = connect(sim[1])
+    prop(robot, "SpeedRatio", "0.05")
+    goal = robot.send_goal(MOVE, SLOW_TORSO)
+    box: list[BaseException] = []
+
+    def wait() -> None:
+        try:
+            goal.result(timeout=None)
+        except GatewayError as e:
+            box.append(e)
+
+    t = threading.Thread(target=wait)
+    t.start()
+    with connect(sim[1]) as other:
+        assert wait_until(lambda: goal.status == S.STATUS_EXECUTING, 10)
+        robot.close()
+        t.join(5)
+        assert not t.is_alive() and box and box[0].code == "closed"
+        other.stop()

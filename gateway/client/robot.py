@@ -108,7 +108,9 @@ class Robot:
         self.close()
 
     def close(self) -> None:
+        """Close the session; a goal still awaited raises GatewayLost ("closed")."""
         self.connection.close()
+        self._end(GatewayLost("closed", "the client was closed while waiting"))
         self.node.close()
 
     # --- names ------------------------------------------------------------------------
