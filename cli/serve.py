@@ -75,6 +75,12 @@ def serve_options(s: argparse.ArgumentParser) -> None:
         help="encoding of what the gateway publishes and replies by default",
     )
     s.add_argument(
+        "--read-only",
+        action="store_true",
+        help="serve state, sensors and read-only services; refuse every command, "
+        "changing service and goal with a clear reason (monitoring, demos)",
+    )
+    s.add_argument(
         "--state-dir",
         default=None,
         metavar="DIR",
@@ -208,6 +214,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             config_file=args.zenoh_config,
             output_format=args.encoding,
             state_dir=Path(args.state_dir) if args.state_dir else None,
+            read_only=args.read_only,
         )
     except zenoh.ZError as e:
         raise CliError(f"cannot serve on {', '.join(listen)}: {plain(e)}", CANNOT_SERVE) from None
@@ -216,7 +223,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
         signal.signal(sig, lambda *_: stop.set())
     print(
         f"robot-gateway: backend {backend.name}, names {names}, listening on "
-        f"{', '.join(listen)}" + (f", namespace {args.namespace}" if args.namespace else ""),
+        f"{', '.join(listen)}"
+        + (f", namespace {args.namespace}" if args.namespace else "")
+        + (", read-only" if args.read_only else ""),
         flush=True,
     )
     try:

@@ -36,7 +36,7 @@ from schemas import (
     message_type,
     served,
 )
-from schemas.catalog import Profile
+from schemas.catalog import READ_ONLY_SERVICES, Profile
 
 from .provider import Backend, Provider, Unavailable
 from .supervisor import Supervisor
@@ -46,6 +46,8 @@ from .transport.keys import gateway_key
 from .transport.limits import ZENOH_MAX_MESSAGE
 
 log = logging.getLogger("robot_gateway")
+
+READ_ONLY = "this gateway is read-only (--read-only): it refuses every command and goal"
 
 
 class Gateway:
@@ -70,11 +72,14 @@ class Gateway:
         providers: Sequence[Provider] | None = None,
         state_dir: Path | None = None,
         node: Node | None = None,
+        read_only: bool = False,
     ) -> None:
         if names not in ("sim", "plain"):
             raise ValueError(f"names must be 'sim' or 'plain', got {names!r}")
         self.backend = backend
         self.names: Profile = names
+        #: Refuse every command, changing service and goal (for monitoring and demos).
+        self.read_only = read_only
         if providers is None:
             providers = [
                 Supervisor(state_file=state_dir / "supervisor.json" if state_dir else None)
@@ -161,6 +166,9 @@ class Gateway:
 
     def _command_handler(self, e: Endpoint) -> Any:
         def handle(msg: Any) -> None:
+            if self.read_only:
+                self.report(e.name, "read_only", READ_ONLY)
+                return
             try:
                 self._provider(e).on_command(e.name, msg)
             except CommandError as err:
@@ -169,7 +177,11 @@ class Gateway:
         return handle
 
     def _service_handler(self, e: Endpoint) -> Any:
+        refuse = self.read_only and e.name not in READ_ONLY_SERVICES
+
         def handle(req: Any) -> msgspec.Struct:
+            if refuse:
+                raise ServiceError("read_only", READ_ONLY)
             try:
                 return self._provider(e).call(e.name, req)
             except CommandError as err:
@@ -179,6 +191,8 @@ class Gateway:
 
     def _acceptor(self, e: Endpoint) -> Any:
         def accept(goal: Any) -> None:
+            if self.read_only:
+                raise GoalRejected("read_only", READ_ONLY)
             try:
                 self._provider(e).accept(e.name, goal)
             except CommandError as err:
@@ -221,6 +235,7 @@ class Gateway:
             namespace=self.node.namespace,
             encoding=f"application/{self.node.output_format}",
             endpoints=eps,
+            read_only=self.read_only,
         )
 
     def publish_clock(self, t: Time) -> None:

@@ -515,6 +515,17 @@ ENDPOINTS: Final[tuple[Endpoint, ...]] = (
     ),
 )
 
+#: Services that change nothing: a read-only gateway (``--read-only``) and the secure
+#: example's ``viewer`` role may call them.
+READ_ONLY_SERVICES: Final = frozenset(
+    {
+        "/map_manager/get_map_list",
+        "/map_manager/get_map_folder",
+        "/map_manager/get_map_name",
+        "/map_manager/get_current_map_info",
+    }
+)
+
 BY_NAME: Final[dict[str, Endpoint]] = {n: e for e in ENDPOINTS for n in (*e.names(), *e.aliases)}
 
 

@@ -12,7 +12,7 @@ from .catalog import Endpoint
 from .std import Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.2"
+CONTRACT_VERSION: Final = "1.3"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -152,6 +152,9 @@ class GatewayInfo(Lenient):
     namespace: str = ""
     encoding: str = "application/msgpack"
     endpoints: list[EndpointInfo] = msgspec.field(default_factory=list)
+    #: ``rgw sim|serve --read-only``: state, sensors and read-only services answer; every
+    #: command, changing service and goal is refused with code ``read_only``.
+    read_only: bool = False
 
 
 # --- types of an endpoint ----------------------------------------------------------------

@@ -249,3 +249,37 @@ def test_quote_and_clip() -> None:
     assert quote(b"\x00" * 50, 2) == "b'\\x00\\x00'... (50 bytes)"
     assert clip("a\x00b") == "a\\x00b"
     assert clip("y" * 1000, 10) == "y" * 9 + "…"
+
+
+# --- rgw sim|serve --read-only ----------------------------------------------------------
+
+
+def test_a_read_only_gateway_refuses_every_command_and_says_why(tmp_path: Path) -> None:
+    from .conftest import GatewayProcess
+
+    gp = GatewayProcess(free_port(), tmp_path, "--read-only")
+    raw = Raw(gp.port)
+    try:
+        assert wait_until(lambda: _ok(raw, "_gateway/info"), 30, 0.1)
+        assert raw.get("_gateway/info")["ok"]["read_only"] is True
+        raw.put_json("control/cmd_vel", {"linear": {"x": 0.1}})
+        ev = raw.wait_events(1)[0]
+        assert ev["code"] == "read_only" and "read-only" in ev["message"], ev
+        r = raw.get("control/set_property", json.dumps({"property_type": "ClearError"}).encode())
+        assert r["err"]["code"] == "read_only", r
+        goal = {"goal": {"target_mode": {"mode": 1}}}
+        r = raw.get("supervisor/change_system_mode/_action/send_goal", json.dumps(goal).encode())
+        assert r["ok"]["accepted"] is False and "read-only" in r["ok"]["message"], r
+        # A read-only service still answers (here: unavailable on the null backend).
+        r = raw.get("map_manager/get_map_list", b"{}")
+        assert r["err"]["code"] == "unavailable", r
+    finally:
+        raw.close()
+        gp.stop()
+
+
+def _ok(raw: Raw, key: str) -> bool:
+    try:
+        return "ok" in raw.get(key, timeout=1.0)
+    except TimeoutError:
+        return False
