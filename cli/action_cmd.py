@@ -127,9 +127,14 @@ class View:
         else:
             print(text, file=sys.stderr, flush=True)
 
-    def finished(self, line: str, res: Any) -> None:
+    def close(self) -> None:
+        """Stop the bar (and give the terminal its cursor back); safe to call twice."""
         if self.progress is not None:
             self.progress.stop()
+            self.progress = None
+
+    def finished(self, line: str, res: Any) -> None:
+        self.close()
         if self.jsonl:
             self._json({"event": "result", "outcome": line.split(":")[0],
                         "status": STATUS_NAMES.get(res.status, str(res.status)),
@@ -178,7 +183,10 @@ def cmd_action(args: argparse.Namespace) -> int:
                 inbox.put(("err", err))
 
         threading.Thread(target=wait_result, daemon=True).start()
-        return _follow(args, view, handle, inbox)
+        try:
+            return _follow(args, view, handle, inbox)
+        finally:
+            view.close()
 
 
 def _follow(args: argparse.Namespace, view: View, handle: Any, inbox: queue.Queue[Any]) -> int:

@@ -54,6 +54,10 @@ MODULES = (
 )
 
 
+#: Commands that run for long and log what they do, with time stamps.
+SERVERS = frozenset({"serve", "sim", "ros2-bridge"})
+
+
 def rgw_version() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -97,14 +101,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG
-        if args.verbose
-        else logging.WARNING
-        if args.command not in ("serve", "sim", "ros2-bridge")
-        else logging.INFO,
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-    )
+    if args.command in SERVERS or args.verbose:
+        logging.basicConfig(
+            level=logging.DEBUG if args.verbose else logging.INFO,
+            format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        )
+    else:  # a client command: the SDK's warnings as plain lines ("the gateway went away")
+        logging.basicConfig(level=logging.WARNING, format=f"rgw {args.command}: %(message)s")
     try:
         code: int = args.func(args)
         sys.stdout.flush()

@@ -198,3 +198,64 @@ def test_help_lists_every_exit_status_and_version() -> None:
     assert len(set(exitcodes.MEANINGS)) == len(exitcodes.MEANINGS) == 9
     v = rgw("--version")
     assert v.returncode == 0 and v.stdout.startswith("rgw ") and "wire contract" in v.stdout
+
+
+def test_echo_says_when_the_gateway_goes_and_comes_back(tmp_path: Path) -> None:
+    import queue
+    import threading
+
+    port = free_port()
+    gw = Gateway(NullBackend(), listen=[locator(port)], state_dir=tmp_path)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "cli.main",
+            "echo",
+            "/supervisor/system_status",
+            "-e",
+            locator(port),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    lines: queue.Queue[tuple[str, str]] = queue.Queue()
+    readers = [
+        threading.Thread(
+            target=lambda s=stream, n=name: [lines.put((n, x)) for x in s], daemon=True
+        )
+        for name, stream in (("out", proc.stdout), ("err", proc.stderr))
+    ]
+    for r in readers:
+        r.start()
+
+    def until(pred: object, timeout: float = 30) -> str:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                name, line = lines.get(timeout=0.5)
+            except queue.Empty:
+                continue
+            if pred(name, line):  # type: ignore[operator]
+                return line
+        raise AssertionError("not seen in time")
+
+    try:
+        until(lambda n, x: n == "out" and "current_mode" in x)  # echoing
+        gw.close()
+        assert until(lambda n, x: n == "err") == "rgw echo: the gateway went away\n"
+        gw = Gateway(NullBackend(), listen=[locator(port)], state_dir=tmp_path)
+        assert until(lambda n, x: n == "err") == "rgw echo: the gateway is back\n"
+        until(lambda n, x: n == "out" and "current_mode" in x)  # and again
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
+        gw.close()
+        for r in readers:
+            r.join(timeout=5)
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
+    assert proc.returncode == 0
