@@ -105,6 +105,16 @@ def test_sync_and_async_faces_have_the_same_methods(sync: type, aio: type) -> No
             assert inspect.iscoroutinefunction(afn), f"{aio.__name__}.{name} is not async"
 
 
+def test_robot_and_async_robot_have_the_same_parts(robot: Robot) -> None:
+    sync_parts = {n for n, v in vars(robot).items() if isinstance(v, tuple(c for c, _ in PAIRS))}
+    arobot = AsyncRobot(robot)
+    async_parts = {n for n, v in vars(arobot).items() if isinstance(v, tuple(a for _, a in PAIRS))}
+    assert sync_parts == async_parts and {"left_arm", "neck", "base", "right_gripper"} <= sync_parts
+    for name in sync_parts:
+        aio = next(a for s, a in PAIRS if type(getattr(robot, name)) is s)
+        assert type(getattr(arobot, name)) is aio, name
+
+
 def test_connect_and_connect_async_take_the_same_arguments() -> None:
     assert list(inspect.signature(connect).parameters) == list(
         inspect.signature(connect_async).parameters

@@ -22,6 +22,7 @@ have stopped short, e.g. a hand closed on an object).
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Literal
@@ -41,7 +42,7 @@ from schemas import (
     canonical_hand_joint,
 )
 
-from ..transport.errors import EndpointUnavailable, GoalFailed, StaleState, Timeout
+from ..transport.errors import EndpointUnavailable, GatewayError, GoalFailed, StaleState, Timeout
 from .goals import Goal
 from .state import Array
 from .subscription import Subscription
@@ -68,12 +69,14 @@ class Feeds:
     def __init__(self, robot: Robot) -> None:
         self._robot = robot
         self._subs: dict[str, Subscription] = {}
+        self._lock = threading.Lock()
 
     def get(self, name: str) -> Subscription:
-        s = self._subs.get(name)
-        if s is None or s.closed:
-            s = self._subs[name] = self._robot.subscribe(name, keep=1)
-        return s
+        with self._lock:
+            s = self._subs.get(name)
+            if s is None or s.closed:
+                s = self._subs[name] = self._robot.subscribe(name, keep=1)
+            return s
 
     def latest(self, name: str, max_age: float, first: float = 2.0) -> Any:
         """The newest message of ``name``; StaleState if it is older than ``max_age`` s
@@ -324,8 +327,12 @@ class Stream:
     def __enter__(self) -> Stream:
         return self.open()
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        try:
+            self.close()
+        except GatewayError:
+            if exc_type is None:  # do not hide what ended the block
+                raise
 
 
 class Joints:
