@@ -196,9 +196,9 @@ class Gateway:
             try:
                 self._provider(e).accept(e.name, goal)
             except CommandError as err:
-                raise GoalRejected(str(err)) from err
+                raise GoalRejected(err.code, str(err), err.field) from err
             except PayloadError as err:
-                raise GoalRejected(err.message) from err
+                raise GoalRejected(err.code, err.message, err.field) from err
 
         return accept
 

@@ -12,7 +12,7 @@ from .catalog import Endpoint
 from .std import Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.3"
+CONTRACT_VERSION: Final = "1.4"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -55,10 +55,16 @@ class SendGoalRequest(Strict):
 
 
 class SendGoalResponse(Lenient):
+    """``K/_action/send_goal``'s reply. A refusal echoes the ``goal_id`` the client sent
+    and carries the ``code`` (and ``field``) of ``reply_err``: ``bad_value``,
+    ``unavailable``, ``robot_error``, ... (since contract 1.4)."""
+
     accepted: bool = False
     goal_id: str = ""
     stamp: Time = msgspec.field(default_factory=Time)
     message: str = ""
+    code: str = ""
+    field: str = ""
 
 
 class CancelGoalRequest(Strict):

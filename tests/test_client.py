@@ -79,7 +79,7 @@ def test_bad_input_is_refused_before_sending(robot: Robot) -> None:
         robot.send_goal("/control/move_robot", {"type": "StopMove", "motion_group": "WholeBody"})
     with pytest.raises(GatewayError) as exc:  # one tree: the root catches every refusal
         robot.send_goal("/control/move_robot", {"type": "StopMove", "motion_group": "WholeBody"})
-    assert isinstance(exc.value, GoalRejected) and exc.value.code == "rejected"
+    assert isinstance(exc.value, GoalRejected) and exc.value.code == "unavailable"  # contract 1.2
     with pytest.raises(EndpointUnavailable, match="not served"):
         robot.left_hand.close()  # the typed parts check _gateway/info first
 

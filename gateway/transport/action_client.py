@@ -263,7 +263,7 @@ class ActionClient:
             raise
         if not resp.accepted:
             self._forget(goal_id)
-            raise GoalRejected("rejected", resp.message)
+            raise GoalRejected(resp.code or "rejected", resp.message, resp.field)
         handle.stamp = resp.stamp
         handle._ask()
         return handle

@@ -193,20 +193,35 @@ class ActionServer:
     def _on_send_goal(self, query: zenoh.Query, payload: bytes, fmt: Format) -> None:
         stamp = self._clock()
 
-        def refuse(message: str) -> None:
+        goal_id_sent = ""
+
+        def refuse(message: str, code: str, field: str = "") -> None:
+            # the goal_id the client sent and the code of reply_err (contract 1.4)
             self.node.reply(
-                query, SendGoalResponse(accepted=False, stamp=stamp, message=message), fmt
+                query,
+                SendGoalResponse(
+                    accepted=False,
+                    goal_id=goal_id_sent,
+                    stamp=stamp,
+                    message=message,
+                    code=code,
+                    field=field,
+                ),
+                fmt,
             )
             log.info("%s: goal rejected: %s", self.name, message)
 
         try:
             req = CODEC.decode(payload, SendGoalRequest, fmt)
         except PayloadError as e:
-            return refuse(e.message)
+            return refuse(e.message, e.code, e.field)
+        goal_id_sent = req.goal_id
         try:
             goal = CODEC.decode(bytes(req.goal), self.action.Goal, fmt)
         except PayloadError as e:
-            return refuse(f"goal.{e.message}" if e.field else e.message)
+            if e.field:
+                return refuse(f"goal.{e.message}", e.code, f"goal.{e.field}")
+            return refuse(e.message, e.code)
         goal_id = req.goal_id or uuid.uuid4().hex
         with self._lock:  # what the server can tell by itself comes before accept
             if goal_id in self._goals or goal_id in self._pending:
@@ -217,6 +232,8 @@ class ActionServer:
                         goal_id=goal_id,
                         stamp=stamp,
                         message=f"goal_id {goal_id} is already in use",
+                        code="duplicate",
+                        field="goal_id",
                     ),
                     fmt,
                 )
@@ -224,7 +241,8 @@ class ActionServer:
             if self._active + len(self._pending) >= self._max_active:
                 return refuse(
                     f"{self.name}: {self._max_active} goals in flight, the most it takes; "
-                    "wait for one to end"
+                    "wait for one to end",
+                    "busy",
                 )
             self._pending.add(goal_id)
         try:
@@ -232,8 +250,9 @@ class ActionServer:
                 self._accept(goal)  # the last check: it may take the goal's place in line
         except (PayloadError, GoalRejected) as e:
             self._unpend(goal_id)
-            msg = f"goal.{e.message}" if isinstance(e, PayloadError) and e.field else e.message
-            return refuse(msg)
+            if isinstance(e, PayloadError) and e.field:
+                return refuse(f"goal.{e.message}", e.code, f"goal.{e.field}")
+            return refuse(e.message, e.code, e.field)
         except BaseException:
             self._unpend(goal_id)
             raise
