@@ -20,8 +20,8 @@ by catalog name (:mod:`.robot`): ``subscribe``, ``next``, ``stream``, ``publish`
 importable from here.
 
 Modules: ``robot`` (Robot, connect), ``aio`` (AsyncRobot, connect_async), ``connection``
-(the health policy), ``subscription``, ``goals`` (goal handles), ``parts`` and
-``aparts`` (the typed layer), ``state`` (RobotState).
+(the health policy), ``subscription``, ``goals`` (goal handles), ``parts``, ``handles``
+and ``aparts`` (the typed layer and its handles), ``state`` (RobotState).
 """
 
 from ..transport.errors import (
@@ -43,7 +43,7 @@ from .aio import AsyncRobot, connect_async
 from .aparts import AsyncMotion, AsyncReach, AsyncStream
 from .connection import ConnectionState
 from .goals import AsyncGoal, Goal
-from .parts import Motion, Reach, Stream
+from .handles import Motion, Reach, Stream
 from .robot import Robot, connect
 from .state import RobotState
 from .subscription import AsyncSubscription, Subscription

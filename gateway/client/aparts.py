@@ -17,7 +17,8 @@ from schemas import MoveRobot_Result
 
 from ..transport.errors import Timeout
 from .goals import AsyncGoal
-from .parts import Arm, ArrayLike, Base, Gripper, Group, Hand, Joints, Motion, Reach, Stream, Torso
+from .handles import ArrayLike, Motion, Reach, Stream
+from .parts import Arm, Base, Gripper, Group, Hand, Joints, Torso
 from .state import Array
 
 

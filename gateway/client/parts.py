@@ -21,46 +21,30 @@ have stopped short, e.g. a hand closed on an object).
 
 from __future__ import annotations
 
-import contextlib
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import numpy.typing as npt
 
 from schemas import (
     HAND_JOINTS,
     JOINT_NAMES,
     MOTION_GROUPS,
-    STATUS_CANCELED,
-    STATUS_NAMES,
-    STATUS_SUCCEEDED,
     MoveRobot_Goal,
-    MoveRobot_Result,
     canonical_hand_joint,
 )
 
-from ..transport.errors import EndpointUnavailable, GatewayError, GoalFailed, StaleState, Timeout
-from .goals import Goal
+from ..transport.errors import EndpointUnavailable, StaleState, Timeout
+from .handles import MOVE, ArrayLike, Motion, Reach, Stream, floats
 from .state import Array
 from .subscription import Subscription
 
 if TYPE_CHECKING:
     from .robot import Robot
 
-MOVE = "/control/move_robot"
-STREAM = "/control/streaming_command"
-ArrayLike = Sequence[float] | npt.NDArray[np.floating[Any]]
 HAND_MODES = {"position": 0, "velocity": 1, "current": 2}
-
-
-def _floats(values: ArrayLike, n: int, what: str) -> list[float]:
-    out = [float(v) for v in np.asarray(values, dtype=float).ravel()]
-    if len(out) != n:
-        raise ValueError(f"{what} takes {n} values, got {len(out)}")
-    return out
 
 
 class Feeds:
@@ -99,140 +83,6 @@ class Feeds:
         return s.latest()
 
 
-class Motion:
-    """A motion of /control/move_robot (see the module)."""
-
-    def __init__(self, goal: Goal, what: str) -> None:
-        self.goal = goal
-        self.what = what
-
-    def __repr__(self) -> str:
-        return f"<Motion {self.what} status {STATUS_NAMES.get(self.status, self.status)}>"
-
-    @property
-    def goal_id(self) -> str:
-        return self.goal.goal_id
-
-    @property
-    def status(self) -> int:
-        return self.goal.status
-
-    @property
-    def progress(self) -> float:
-        """The latest feedback's progress, 0 to 1."""
-        fb = self.goal.feedback
-        return float(fb[-1].progress) if fb else 0.0
-
-    def done(self) -> bool:
-        return self.goal.done()
-
-    def wait(self, timeout: float | None = None) -> bool:
-        """Wait up to ``timeout`` s for the end; True if it ended. Ctrl-C cancels it."""
-        return self.goal.wait(timeout)
-
-    def cancel(self, timeout: float = 5.0) -> None:
-        self.goal.cancel(timeout)
-
-    def result(self, timeout: float | None = None) -> MoveRobot_Result:
-        """The Result of a motion that succeeded; GoalFailed (``.result`` says why) if it
-        ended ABORTED or CANCELED; Timeout, GatewayLost, GoalUnknown as Goal.result."""
-        return self._typed(self.goal.result(timeout))
-
-    def _typed(self, raw: Any) -> MoveRobot_Result:
-        res: MoveRobot_Result = raw.result
-        if raw.status == STATUS_SUCCEEDED and res.success:
-            return res
-        code = "canceled" if raw.status == STATUS_CANCELED else "aborted"
-        # (success = false is a failure whatever the status says; ruling 22)
-        raise GoalFailed(
-            code,
-            f"{self.what} failed: {res.message or STATUS_NAMES.get(raw.status, raw.status)}",
-            result=res,
-            status=raw.status,
-        )
-
-    def __enter__(self) -> Motion:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.goal._cancel_quietly()
-
-
-class Reach:
-    """A command sent on a topic and followed on its feedback: done when every joint is
-    within ``tol`` of the target, or when they have stopped moving (by less than half
-    ``tol`` over ``settle_s``) short of it. ``cancel()`` holds them where they are."""
-
-    def __init__(
-        self,
-        feed: Subscription,
-        read: Callable[[Any], Array],
-        target: Array | None,
-        tol: float,
-        hold: Callable[[Array], None],
-        settle_s: float = 0.5,
-    ) -> None:
-        self._feed, self._read, self.target, self.tol = feed, read, target, tol
-        self._hold, self._settle_s = hold, settle_s
-        self._ref_t = time.monotonic()
-        self._ref: Array | None = None
-        self._seen = feed.count
-        self.position: Array | None = None
-        self.reached = False
-        self._done = False
-
-    def _update(self) -> None:
-        if self._done or self._feed.count == self._seen:
-            return
-        msg = self._feed.latest()
-        p = self._read(msg)
-        now = time.monotonic()
-        self.position = p
-        if self.target is not None and np.all(np.abs(p - self.target) <= self.tol):
-            self.reached = self._done = True
-        elif self._ref is None or np.max(np.abs(p - self._ref), initial=0.0) > self.tol / 2:
-            self._ref, self._ref_t = p, now
-        elif now - self._ref_t > self._settle_s:
-            self._done = True
-
-    def done(self) -> bool:
-        self._update()
-        return self._done
-
-    def wait(self, timeout: float | None = None) -> bool:
-        """Wait up to ``timeout`` s (None: for ever); True once done. Ctrl-C holds."""
-        deadline = None if timeout is None else time.monotonic() + timeout
-        try:
-            while not self.done():
-                left = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
-                if left <= 0:
-                    return False
-                with contextlib.suppress(Timeout):
-                    self._feed.wait(left)
-        except KeyboardInterrupt:
-            self.cancel()
-            raise
-        return True
-
-    def result(self, timeout: float | None = None) -> Array:
-        """Where the joints ended; Timeout if they are still moving at ``timeout``."""
-        if not self.wait(timeout):
-            raise Timeout("timeout", f"still moving after {timeout:g} s")
-        assert self.position is not None
-        return self.position
-
-    def cancel(self) -> None:
-        if not self.done() and self.position is not None:
-            self._hold(self.position)
-            self._done = True
-
-    def __enter__(self) -> Reach:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.cancel()
-
-
 class Group:
     """A motion group of /control/move_robot: ``move_joint``, ``stream``."""
 
@@ -249,7 +99,7 @@ class Group:
     def move_joint(self, q: ArrayLike, timeout: float = 10.0) -> Motion:
         """Move the group's joints to ``q`` (rad, in ``joints`` order), planned within
         the limits; queued behind the motions before it (ruling 6)."""
-        return self._move("MoveJoint", _floats(q, len(self.joints), "move_joint"), timeout)
+        return self._move("MoveJoint", floats(q, len(self.joints), "move_joint"), timeout)
 
     def stream(self, timeout: float = 10.0) -> Stream:
         """Joint streaming: ``with group.stream() as s: s.send(q)`` (ruling 7)."""
@@ -279,7 +129,7 @@ class Arm(Group):
         """Move the tool in a straight line to ``pose`` ([x, y, z, qw, qx, qy, qz], m;
         left then right for both arms)."""
         n = 14 if self.group == "BothArms" else 7
-        return self._move("MoveLine", _floats(pose, n, "move_line"), timeout)
+        return self._move("MoveLine", floats(pose, n, "move_line"), timeout)
 
     def stream(self, timeout: float = 10.0, kind: Literal["joint", "pose"] = "joint") -> Stream:
         """A joint stream, or with ``kind="pose"`` a tool-pose stream."""
@@ -295,44 +145,7 @@ class Torso(Group):
         return self.robot.state.torso_pose.copy()
 
     def move_line(self, pose: ArrayLike, timeout: float = 10.0) -> Motion:
-        return self._move("MoveLine", _floats(pose, 3, "move_line"), timeout)
-
-
-class Stream:
-    """An open stream: ``send(position)`` sends one frame with the stream's request_id;
-    leaving the ``with`` block (or ``close()``) ends it with ``streaming_finished``.
-    Frames must keep coming: the robot holds if none arrives for a watchdog period."""
-
-    def __init__(self, robot: Robot, group: str, start: str, timeout: float) -> None:
-        self.robot, self.group, self.start, self.timeout = robot, group, start, timeout
-        self.request_id = 0
-
-    def open(self) -> Stream:
-        goal = {"type": self.start, "motion_group": self.group}
-        res = Motion(self.robot.send_goal(MOVE, goal, timeout=self.timeout), self.start)
-        self.request_id = res.result(self.timeout).request_id
-        return self
-
-    def send(self, position: ArrayLike) -> None:
-        if not self.request_id:
-            raise ValueError("the stream is not open: use `with part.stream() as s:`")
-        xs = [float(v) for v in np.asarray(position, dtype=float).ravel()]
-        self.robot.publish(STREAM, {"request_id": self.request_id, "position": xs})
-
-    def close(self) -> None:
-        if self.request_id:
-            rid, self.request_id = self.request_id, 0
-            self.robot.publish(STREAM, {"request_id": rid, "streaming_finished": True})
-
-    def __enter__(self) -> Stream:
-        return self.open()
-
-    def __exit__(self, exc_type: object, *exc: object) -> None:
-        try:
-            self.close()
-        except GatewayError:
-            if exc_type is None:  # do not hide what ended the block
-                raise
+        return self._move("MoveLine", floats(pose, 3, "move_line"), timeout)
 
 
 class Joints:
@@ -349,7 +162,7 @@ class Joints:
         return self.robot.state.q[self._idx]
 
     def move_joint(self, q: ArrayLike, tol: float = 0.005) -> Reach:
-        target = _floats(q, len(self.joints), "move_joint")
+        target = floats(q, len(self.joints), "move_joint")
         feed = self.robot._feeds.get("/feedback/joint")
 
         def read(m: Any) -> Array:
@@ -414,7 +227,7 @@ class Hand(_Tool):
             names = [canonical_hand_joint(n) or n for n in values]
             vals = [float(v) for v in values.values()]
         else:
-            names, vals = list(HAND_JOINTS), _floats(values, 6, "set")
+            names, vals = list(HAND_JOINTS), floats(values, 6, "set")
         self._check()
         target = np.array(vals) if mode == "position" else None
         reach = self._reach(names, target, tol, HAND_MODES[mode])

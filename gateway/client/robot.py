@@ -33,7 +33,8 @@ from ..transport.codec import translate
 from ..transport.errors import GatewayError, GatewayLost, GatewayNotFound, Timeout
 from .connection import Connection, ConnectionState, check_contract, open_node, query_info
 from .goals import Goal
-from .parts import MOVE, Arm, Base, Feeds, Gripper, Group, Hand, Joints, Torso
+from .handles import MOVE
+from .parts import Arm, Base, Feeds, Gripper, Group, Hand, Joints, Torso
 from .state import RobotState
 from .subscription import Subscription
 
