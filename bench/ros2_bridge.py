@@ -44,6 +44,9 @@ from gateway.server import Gateway
 ROOT = Path(__file__).resolve().parent.parent
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: The listener keeps more than the publishers' depth, so that a stall of this (shared)
+#: machine is not counted against either path as a drop.
+LISTEN = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def free_port() -> int:
@@ -133,8 +136,8 @@ def main() -> None:
     stop = threading.Event()
     spinner = threading.Thread(target=spin, args=(ex, stop), daemon=True)
     spinner.start()
-    via_bridge = Listener(sub_node, RosJointState, "/feedback/joint_sim", RELIABLE)
-    native = Listener(sub_node, RosJointState, "/bench/joint_native", RELIABLE)
+    via_bridge = Listener(sub_node, RosJointState, "/feedback/joint_sim", LISTEN)
+    native = Listener(sub_node, RosJointState, "/bench/joint_native", LISTEN)
     img_bridge = Listener(sub_node, RosImage, "/camera/left_eye", qos_profile_sensor_data)
     img_native = Listener(sub_node, RosImage, "/bench/image_native", qos_profile_sensor_data)
     t0 = time.perf_counter() + 4.0  # discovery, and the bridge's Zenoh subscriptions on demand

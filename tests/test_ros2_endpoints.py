@@ -471,3 +471,34 @@ def test_plain_names_on_the_ros_graph_and_refusals_reach_ros(ros: Node, tmp_path
         bridge.close()
         thread.join(timeout=5)
         gw.close()
+
+
+def test_zenoh_subscription_only_while_ros_subscribes(ros: Node, tmp_path: Path) -> None:
+    """A camera nobody watches in ROS is not subscribed on Zenoh, so it is not rendered
+    for the bridge; its ROS publisher exists from the start all the same."""
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Image
+
+    from backends import NullBackend
+    from gateway.ros2.bridge import Bridge
+    from gateway.server import Gateway
+
+    port, ns = free_port(), "lazy_robot"
+    gw = Gateway(NullBackend(), listen=[f"tcp/127.0.0.1:{port}"], state_dir=tmp_path, namespace=ns)
+    watch = gw.node.session.declare_publisher(gw.node.key("/camera/left_eye"))
+    bridge = Bridge([f"tcp/127.0.0.1:{port}"], namespace=ns, node_name="lazy_bridge")
+    thread = bridge.start()
+    topic = f"/{ns}/camera/left_eye"
+    try:
+        assert spin_until(ros, lambda: ros.count_publishers(topic) == 1)
+        time.sleep(0.5)  # several of the bridge's looks at its subscribers
+        assert not watch.matching_status.matching, "subscribed on Zenoh for nobody"
+        sub = ros.create_subscription(Image, topic, lambda _m: None, qos_profile_sensor_data)
+        assert spin_until(ros, lambda: watch.matching_status.matching, timeout=10)
+        ros.destroy_subscription(sub)
+        assert spin_until(ros, lambda: not watch.matching_status.matching, timeout=10)
+    finally:
+        watch.undeclare()
+        bridge.close()
+        thread.join(timeout=5)
+        gw.close()

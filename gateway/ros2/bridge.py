@@ -65,8 +65,8 @@ from .convert import (
     from_ros,
     from_ros_converter,
     ros_class,
+    ros_filler,
     to_ros,
-    to_ros_converter,
     wire_view,
 )
 
@@ -146,7 +146,7 @@ class Bridge:
     ) -> None:
         pub = self.node.create_publisher(cls, self.ros_name(name), qos)
         view = wire_view(struct)  # decoded without copies or second checks
-        self._lazy.append(_LazyTopic(self, name, pub, to_ros_converter(view, cls), view))
+        self._lazy.append(_LazyTopic(self, name, pub, cls, view))
 
     def _topic_in(self, name: str, cls: Any, struct: type[msgspec.Struct], qos: QoSProfile) -> None:
         zpub = self.robot.node.publisher(name, "command")
@@ -335,7 +335,7 @@ class _LazyTopic:
         bridge: Bridge,
         name: str,
         pub: Any,
-        convert: Any,
+        cls: Any,
         struct: type[msgspec.Struct],
     ) -> None:
         self.bridge, self.name, self.pub = bridge, name, pub
@@ -344,12 +344,24 @@ class _LazyTopic:
         self.failed = 0
         publish = pub.publish
         decoders = {f: CODEC.decoder(struct, f) for f in ("msgpack", "json")}
+        fill = ros_filler(cls, struct)
+        # One ROS message per topic, filled in place: publish() serializes it before it
+        # returns, so the next sample may reuse it; a sample that finds it in use (Zenoh
+        # delivering from two threads at once) gets a message of its own.
+        reused = cls()
+        in_use = threading.Lock()
 
         def on_sample(sample: Any) -> None:
             body = sample.payload.to_bytes()
             try:
                 msg = decoders[format_of(str(sample.encoding), body)].decode(body)
-                publish(convert(msg))
+                if in_use.acquire(blocking=False):
+                    try:
+                        publish(fill(reused, msg))
+                    finally:
+                        in_use.release()
+                else:
+                    publish(fill(cls(), msg))
             except Exception:
                 if not self.failed:  # once, not at the topic's rate
                     log.exception("%s: could not bridge a sample to ROS", name)

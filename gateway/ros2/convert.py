@@ -156,10 +156,10 @@ def _as_value(v: Any) -> Any:
     return v.item() if hasattr(v, "item") else v
 
 
-def to_ros_converter(struct: type[msgspec.Struct], ros_cls: Any) -> Callable[[Any], Any]:
-    """``convert(obj) -> new ROS message``, for a publisher's hot path."""
-    fill = _filler(ros_cls, struct)
-    return lambda obj: fill(ros_cls(), obj)
+def ros_filler(ros_cls: Any, struct: type[msgspec.Struct]) -> Callable[[Any, Any], Any]:
+    """``fill(ros_msg, obj) -> ros_msg``: every field of ``obj`` set in place, for a
+    publisher's hot path (one message allocated once, filled per sample)."""
+    return _filler(ros_cls, struct)
 
 
 def from_ros_converter(ros_cls: Any, struct: type[msgspec.Struct]) -> Callable[[Any], Any]:
