@@ -61,9 +61,10 @@ def test_timeout_cancels_the_goal_and_says_so(sim: tuple[str, ...]) -> None:
     out = rgw(
         "action",
         "/control/move_robot",
-        "{type: MoveJoint, motion_group: Primary, target: [1.5, 0.2, 0, -1.3, 0, -0.6, 0]}",
+        # 2.8 rad of LEFT_J1 at 2.5 rad/s: over a second of sim time, half at --speed 2
+        "{type: MoveJoint, motion_group: Primary, target: [2.5, 0.2, 0, -1.3, 0, -0.6, 0]}",
         "--timeout",
-        "0.3",
+        "0.2",
         *sim,
     )
     assert out.returncode == exitcodes.TIMEOUT, out.stdout + out.stderr
@@ -138,7 +139,7 @@ def test_teleop_drives_the_base(sim: tuple[str, ...]) -> None:
         return float(out.stdout)
 
     x0 = x()
-    out = rgw("teleop", "--keys", "w" * 15 + " ", *sim)
+    out = rgw("teleop", "--keys", "w" * 5 + "." * 15 + " ", *sim)  # up to 0.5 m/s, held
     assert out.returncode == exitcodes.OK, out.stderr
     assert x() - x0 > 0.02  # forward, in the odometry
     no_tty = subprocess.run(  # stdin is not a terminal: it says so instead of waiting
