@@ -44,12 +44,10 @@ from schemas import (
     CANCEL_UNKNOWN_GOAL,
     STATUS_ABORTED,
     STATUS_ACCEPTED,
-    STATUS_CANCELED,
     STATUS_CANCELING,
     STATUS_EXECUTING,
     STATUS_NAMES,
     STATUS_SUCCEEDED,
-    TERMINAL,
     ActionType,
     CancelGoalRequest,
     CancelGoalResponse,
@@ -68,6 +66,7 @@ from .codec import CODEC, Format, PayloadError
 from .errors import GoalRejected
 from .keys import action_key
 from .node import Node, encoding_of
+from .server_goal import ServerGoal
 
 log = logging.getLogger("robot_gateway.actions")
 
@@ -75,55 +74,6 @@ Clock = Callable[[], Time]
 
 #: At most this many ended goals stay on the status list (for ``linger_s`` at most).
 LINGER_MAX = 8
-
-
-class ServerGoal:
-    """An accepted goal on the server: its id, goal, status; feedback and ending."""
-
-    def __init__(self, server: ActionServer, goal_id: str, goal: Any, stamp: Time) -> None:
-        self.goal_id = goal_id
-        self.goal = goal
-        self.stamp = stamp
-        self.status = STATUS_ACCEPTED
-        self.result: Any = None
-        self._server = server
-        self._cancel = threading.Event()
-        self._done = threading.Event()
-        self._waiters: list[tuple[zenoh.Query, Format]] = []
-        self._lock = threading.Lock()
-
-    @property
-    def cancel_requested(self) -> bool:
-        return self._cancel.is_set()
-
-    @property
-    def is_active(self) -> bool:
-        return self.status not in TERMINAL
-
-    def wait_cancel(self, timeout: float) -> bool:
-        """Sleep up to ``timeout`` seconds, waking early if a cancel arrives."""
-        return self._cancel.wait(timeout)
-
-    def wait(self, timeout: float | None = None) -> bool:
-        return self._done.wait(timeout)
-
-    def publish_feedback(self, feedback: msgspec.Struct) -> None:
-        self._server._feedback(self, feedback)
-
-    def set_executing(self) -> None:
-        self._server._set_status(self, STATUS_EXECUTING)
-
-    def succeed(self, result: msgspec.Struct) -> msgspec.Struct:
-        self._server._finish(self, STATUS_SUCCEEDED, result)
-        return result
-
-    def abort(self, result: msgspec.Struct) -> msgspec.Struct:
-        self._server._finish(self, STATUS_ABORTED, result)
-        return result
-
-    def canceled(self, result: msgspec.Struct) -> msgspec.Struct:
-        self._server._finish(self, STATUS_CANCELED, result)
-        return result
 
 
 class ActionServer:
