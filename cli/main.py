@@ -23,6 +23,7 @@ from . import (
     serve,
     teleop,
     top,
+    urdf,
     view,
 )
 from .catalog_cmds import all_types as all_types  # used by the schema tests
@@ -50,6 +51,7 @@ MODULES = (
     teleop,
     record,
     view,
+    urdf,
     completion,
 )
 

@@ -18,11 +18,14 @@ other way, so a hardware backend plugs in beside the simulator unchanged.
 
 from __future__ import annotations
 
-from typing import Any, Literal, Protocol
+from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 import msgspec
 
 from schemas import CommandError, Time
+
+if TYPE_CHECKING:
+    from .robot.urdf import FrameTree
 
 
 class Unavailable(CommandError):
@@ -111,6 +114,11 @@ class Backend(Provider):
 
     def now(self) -> Time:
         return Time.now()
+
+    def frame_tree(self) -> FrameTree | None:
+        """The robot's links, joints and frames, when it has them: the gateway then
+        publishes ``tf`` and ``tf_static`` and serves the URDF (``gateway/tf.py``)."""
+        return None
 
 
 class NullBackend(Backend):

@@ -40,6 +40,7 @@ from schemas.catalog import READ_ONLY_SERVICES, Profile
 
 from .provider import Backend, Provider, Unavailable
 from .supervisor import Supervisor
+from .tf import TfPublisher
 from .transport import ActionServer, Format, GoalRejected, Node, PayloadError, ServiceError
 from .transport.config import DEFAULT_ENDPOINT, Mode
 from .transport.keys import gateway_key
@@ -102,6 +103,8 @@ class Gateway:
         for e in ENDPOINTS:
             self.owner[e.name] = next((p for p in self.providers if e.name in p.provides), None)
         self._declare()
+        tree = backend.frame_tree()
+        self._tf = TfPublisher(self.node, tree, self.now) if tree is not None else None
         self._start_providers()
 
     # --- Hub, for providers ---------------------------------------------------------
@@ -111,6 +114,8 @@ class Gateway:
         if pub is None:
             raise KeyError(f"{name} is not a topic the robot publishes")
         pub.put(msg)
+        if self._tf is not None:
+            self._tf.observe(name, msg)
 
     def report(
         self, name: str, code: str, message: str, field: str = "", level: str = "error"
@@ -258,6 +263,8 @@ class Gateway:
                 p.stop()
             except Exception:
                 log.exception("stopping %s failed", type(p).__name__)
+        if self._tf is not None:
+            self._tf.close()
         self.node.close()
 
     def __enter__(self) -> Gateway:

@@ -22,6 +22,7 @@ from gateway.control.kinematics import Kinematics
 from gateway.control.safety import Fault
 from gateway.robot import HOME, limits_from_description, mjcf
 from gateway.robot.parts import Tool
+from gateway.robot.urdf import FrameTree
 from schemas import JOINT_NAMES, CommandError
 
 from . import world
@@ -92,6 +93,10 @@ class SimBackend(RobotCore):
         )
 
     # --- the periphery in the core's loop ---------------------------------------------
+
+    def frame_tree(self) -> FrameTree:
+        """The fitted tools' frame tree: the gateway's ``tf`` and URDF."""
+        return FrameTree(self.tools)
 
     def before_step(self, k: int, t: float) -> None:
         if k % 2 == 0:  # hands, grippers and wheels are servoed at 500 Hz

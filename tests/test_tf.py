@@ -1,0 +1,81 @@
+"""The gateway's frame tree on Zenoh: ``tf`` follows the joints and the base, ``tf_static``
+holds the sensor frames, ``_gateway/robot_description`` the URDF; chained, the frames put
+the wrist where the controller says it is."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+from typing import Any
+
+import msgspec
+import numpy as np
+import pinocchio as pin
+
+from backends.sim import SimBackend
+from gateway.client import connect
+from gateway.server import Gateway
+from schemas import JOINT_NAMES
+
+from .conftest import free_port, locator, wait_until
+
+
+def se3(tf: dict[str, Any]) -> pin.SE3:
+    t, r = tf["transform"]["translation"], tf["transform"]["rotation"]
+    q = pin.Quaternion(r["w"], r["x"], r["y"], r["z"])
+    return pin.SE3(q.toRotationMatrix(), np.array([t["x"], t["y"], t["z"]]))
+
+
+def test_tf_tf_static_and_the_robot_description(tmp_path: Path) -> None:
+    ep = locator(free_port())
+    backend = SimBackend(speed=1.0)
+    got: dict[str, list[Any]] = {"tf": [], "tf_static": []}
+    lock = threading.Lock()
+
+    def on(key: str) -> Any:
+        def f(sample: Any) -> None:
+            with lock:
+                got[key].append(msgspec.msgpack.decode(sample.payload.to_bytes()))
+
+        return f
+
+    with Gateway(backend, listen=[ep], state_dir=tmp_path), connect(ep, timeout=20) as robot:
+        subs = [robot.node.session.declare_subscriber(k, on(k)) for k in got]
+        assert wait_until(lambda: len(got["tf"]) >= 20 and got["tf_static"], 20)
+        state = robot.next("/feedback/robot_server_state")
+        reply = next(iter(robot.node.session.get("_gateway/robot_description?encoding=json")))
+        urdf = msgspec.json.decode(reply.ok.payload.to_bytes())["data"]
+        for s in subs:
+            s.undeclare()
+    model = pin.buildModelFromXML(urdf)
+    assert all(model.existJointName(n) for n in JOINT_NAMES)
+
+    with lock:
+        moving, static = got["tf"][-1]["transforms"], got["tf_static"][-1]["transforms"]
+        rates = [m["transforms"][0]["header"]["stamp"] for m in got["tf"][-20:]]
+    edges = {t["child_frame_id"]: t for t in moving + static}
+    children = {t["child_frame_id"] for t in moving}
+    # every joint's child link moves in tf; odom -> base_footprint too; sensors are static
+    assert {"shank", "head", "left_flange", "right_flange", "base_footprint"} <= children
+    assert edges["base_footprint"]["header"]["frame_id"] == "odom"
+    assert {"laser_forward_link", "imu_chassis_link", "left_ft", "left_eye"} <= {
+        t["child_frame_id"] for t in static
+    }
+    stamps = [s["sec"] + s["nanosec"] * 1e-9 for s in rates]
+    assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False))  # simulation time
+    assert stamps[-1] < 60.0
+
+    def chain(frame: str) -> pin.SE3:
+        out = pin.SE3.Identity()
+        while frame != "base_footprint":
+            e = edges[frame]
+            out = se3(e) * out
+            frame = e["header"]["frame_id"]
+        return out
+
+    # the robot stands still at home: the left wrist where the server state says
+    ft = chain("left_ft")
+    x, y, z, qw, qx, qy, qz = state.ee_pose[:7]
+    assert np.allclose(ft.translation, [x, y, z], atol=1e-4)
+    want = pin.Quaternion(qw, qx, qy, qz).toRotationMatrix()
+    assert np.allclose(ft.rotation, want, atol=1e-4)
