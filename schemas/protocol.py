@@ -12,7 +12,7 @@ from .catalog import Endpoint
 from .std import Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.4"
+CONTRACT_VERSION: Final = "1.5"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3

@@ -46,7 +46,7 @@ from schemas import (
 from ..transport import CODEC, QOS, Format, Node, PayloadError
 from ..transport.keys import gateway_key, key_of
 from ..transport.node import encoding_of
-from .channels import feedback_struct
+from .channels import feedback_struct, tf_message
 from .mcapfile import Scan, metadata_by_scan, scan, summary
 
 DEFAULT_NAMESPACE: Final = "replay"
@@ -90,6 +90,8 @@ def track_of(ch: Channel, schema_name: str) -> Track:
         struct = Clock
     elif kind == "events":
         struct = Event
+    elif kind == "tf":
+        struct = tf_message()
     qos = meta.get("qos") or ("command" if kind == "sub" else "state")
     return Track(ch.topic, key, kind, schema_name, struct, qos)
 

@@ -158,7 +158,8 @@ class FoxgloveView(ServerListener):
     def _declare(self) -> None:
         ctx = self.ctx
         for spec in available(self.info).values():
-            self._json_channel(spec)
+            if spec.kind != "tf":  # the frame tree is /tf below, in Foxglove's own type
+                self._json_channel(spec)
         self.tf = fch.FrameTransformsChannel("/tf", context=ctx)
         self._feed(self.tf, "tf", lambda m, _b, _t: self.tf.log(frame_transforms(m)))
         self._feed(self.tf, "tf_static", lambda m, _b, _t: self._on_static(m))
