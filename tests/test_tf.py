@@ -4,6 +4,7 @@ the wrist where the controller says it is."""
 
 from __future__ import annotations
 
+import itertools
 import threading
 from pathlib import Path
 from typing import Any
@@ -62,7 +63,7 @@ def test_tf_tf_static_and_the_robot_description(tmp_path: Path) -> None:
         t["child_frame_id"] for t in static
     }
     stamps = [s["sec"] + s["nanosec"] * 1e-9 for s in rates]
-    assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False))  # simulation time
+    assert all(b >= a for a, b in itertools.pairwise(stamps))  # simulation time
     assert stamps[-1] < 60.0
 
     def chain(frame: str) -> pin.SE3:
