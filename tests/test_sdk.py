@@ -13,6 +13,7 @@ import textwrap
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -375,3 +376,19 @@ def test_closing_the_client_ends_what_waits(sim: Any) -> None:
         t.join(5)
         assert not t.is_alive() and box and box[0].code == "closed"
         other.stop()
+
+
+def test_gripper_closes_and_opens(tmp_path: Path) -> None:
+    port = free_port()
+    gw = Gateway(
+        SimBackend(speed=1.0, end_effector="grippers"), listen=[locator(port)], state_dir=tmp_path
+    )
+    try:
+        with connect(locator(port), timeout=20) as robot:
+            closing = robot.right_gripper.set(70)
+            assert closing.wait(timeout=20) and closing.reached
+            assert robot.right_gripper.state.position[0] == pytest.approx(70, abs=2.5)
+            assert robot.right_gripper.open().wait(timeout=20)
+            assert robot.right_gripper.state.position[0] < 3
+    finally:
+        gw.close()
