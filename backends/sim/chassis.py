@@ -28,6 +28,18 @@ STEER_RATE: Final = 4.0  # rad/s
 WATCHDOG_S: Final = 0.5
 ODOM_SCALE: Final = 1.01  # the odometry's wheel radius, relative to the true one
 HALF_PI: Final = math.pi / 2
+MAX_WHEEL_SPEED: Final = 1.0  # m/s, the document's range of a module's wheel speed
+
+
+def within_wheel_limit(vx: float, wz: float) -> tuple[float, float]:
+    """The twist scaled down, as a whole, so that no wheel exceeds MAX_WHEEL_SPEED: the
+    ratio vx / wz, so the path's curvature, is kept (a module at (x, y) runs at
+    |(vx - wz y, wz x)|)."""
+    fastest = max(math.hypot(vx - wz * y, wz * x) for _, x, y in MODULES)
+    if fastest <= MAX_WHEEL_SPEED:
+        return vx, wz
+    k = MAX_WHEEL_SPEED / fastest
+    return vx * k, wz * k
 
 
 def module_command(vx: float, wz: float, prev_angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -107,12 +119,21 @@ class SwerveBase:
         """Steering angles (rad) and wheel speeds (m/s), as the motors report them."""
         return self.d.qpos[self.steer_q].copy(), self.d.qvel[self.drive_v] * WHEEL_RADIUS
 
+    def reported(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`measured` within the document's ranges ([-pi/2, pi/2] rad, [-1, 1]
+        m/s), as a motor driver saturates what it reports (a transient overshoot of the
+        wheel's servo stays inside)."""
+        angles, speeds = self.measured()
+        return clip(angles, -HALF_PI, HALF_PI), clip(speeds, -MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)
+
     def update(self, t: float, dt: float) -> None:
         idle = t - self.last_command > WATCHDOG_S
         if self.mode == "twist":
             target = np.zeros(2) if idle else self.twist_target
+            target = np.array(within_wheel_limit(float(target[0]), float(target[1])))
             step = np.array([LINEAR_ACCEL, ANGULAR_ACCEL]) * dt
             self.twist += clip(target - self.twist, -step, step)
+            self.twist[:] = within_wheel_limit(float(self.twist[0]), float(self.twist[1]))
             angles, speeds = module_command(
                 float(self.twist[0]), float(self.twist[1]), self.angle_ref
             )

@@ -204,7 +204,7 @@ class Periphery:
             )
 
     def _publish_chassis(self, stamp: Time, hub: Hub) -> None:
-        angles, speeds = self.base.measured()
+        angles, speeds = self.base.reported()
         hub.publish(
             "/feedback/omni_chassis_motors",
             OmniChassis(
@@ -215,6 +215,9 @@ class Periphery:
         )
         x, y, yaw = self.base.odom
         vx, vy, wz = self.base.odom_twist
+        # within the document's ranges, [-1, 1] m/s and rad/s (the odometry's 1 % wheel
+        # radius error may read a wheel at its limit as a little over)
+        vx, wz = max(-1.0, min(1.0, float(vx))), max(-1.0, min(1.0, float(wz)))
         hub.publish(
             "/feedback/odom",
             Odometry(

@@ -95,10 +95,12 @@ class Hand:
         pos = clip((q - self.lo) / span * 100.0, 0.0, 100.0)
         err = np.where(self.mode == 2, 0.0, self.target - q)
         state = _state(self.effort, self.tmax, qd, err, 0.05, 0.05)
+        # velocity and current are magnitudes in percent of the joint's maximum, within
+        # [0, 100] as the document gives them (the commands carry the sign)
         return (
             pos.tolist(),
-            (qd / span * 100.0).tolist(),
-            (np.abs(self.effort) / self.tmax * 100.0).tolist(),
+            clip(np.abs(qd) / HAND_SPEED * 100.0, 0.0, 100.0).tolist(),
+            clip(np.abs(self.effort) / self.tmax * 100.0, 0.0, 100.0).tolist(),
             state,
         )
 
