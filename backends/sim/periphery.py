@@ -217,7 +217,7 @@ class Periphery:
         vx, vy, wz = self.base.odom_twist
         # within the document's ranges, [-1, 1] m/s and rad/s (the odometry's 1 % wheel
         # radius error may read a wheel at its limit as a little over)
-        vx, wz = max(-1.0, min(1.0, float(vx))), max(-1.0, min(1.0, float(wz)))
+        vx_r, wz_r = max(-1.0, min(1.0, float(vx))), max(-1.0, min(1.0, float(wz)))
         hub.publish(
             "/feedback/odom",
             Odometry(
@@ -230,9 +230,7 @@ class Periphery:
                     covariance=list(ODOM_COV),
                 ),
                 twist=TwistWithCovariance(
-                    twist=Twist(
-                        linear=Vector3(x=float(vx), y=float(vy)), angular=Vector3(z=float(wz))
-                    ),
+                    twist=Twist(linear=Vector3(x=vx_r, y=float(vy)), angular=Vector3(z=wz_r)),
                     covariance=list(ODOM_COV),
                 ),
             ),
