@@ -141,9 +141,12 @@ def exit_status(e: BaseException) -> int | None:
         PayloadError,
         ServiceError,
     )
+    from gateway.transport.config import ConfigFileError
 
     from .client_cmds import error_code
 
+    if isinstance(e, ConfigFileError):  # --zenoh-config: the message names the file
+        return USAGE
     if isinstance(e, ServiceError):
         return error_code(e.code)
     if isinstance(e, GoalRejected):

@@ -203,6 +203,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import zenoh
 
     from gateway.server import Gateway
+    from gateway.transport.config import ConfigFileError
 
     try:
         gw = Gateway(
@@ -216,6 +217,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
             state_dir=Path(args.state_dir) if args.state_dir else None,
             read_only=args.read_only,
         )
+    except ConfigFileError as e:
+        raise CliError(f"--zenoh-config: {e}", CANNOT_SERVE) from None
     except zenoh.ZError as e:
         raise CliError(f"cannot serve on {', '.join(listen)}: {plain(e)}", CANNOT_SERVE) from None
     stop = threading.Event()

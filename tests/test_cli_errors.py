@@ -195,3 +195,17 @@ def test_info_of_one_endpoint(null_port: int, run: Run) -> None:
     assert code == exitcodes.UNAVAILABLE and json.loads(out)["available"] is False
     code, _, err = run("info", "/feedback/joit", *ep)
     assert code == exitcodes.USAGE and "did you mean /feedback/joint" in err
+
+
+def test_a_bad_zenoh_config_is_one_line(null_port: int, run: Run, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{mode: ")
+    code, _, err = run("info", "--connect", locator(null_port), "--zenoh-config", str(bad))
+    assert code == exitcodes.USAGE and "bad.json5" in err
+    one_plain_line(err)
+    code, _, err = run(
+        "serve", "--listen", locator(free_port()), "--zenoh-config", str(tmp_path / "none"),
+        "--state-dir", str(tmp_path),
+    )  # fmt: skip
+    assert code == exitcodes.CANNOT_SERVE and "No such file" in err
+    one_plain_line(err)
