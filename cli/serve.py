@@ -21,7 +21,7 @@ from .common import (
     locator,
     plain,
 )
-from .exitcodes import CANNOT_SERVE, OK, USAGE, CliError
+from .exitcodes import CANNOT_SERVE, FAILED, OK, USAGE, CliError
 
 SERVE_EXAMPLES = f"""
 rgw serve                       # the gateway on {DEFAULT_ENDPOINT}, no robot
@@ -130,6 +130,11 @@ def register(sub: Subparsers) -> None:
         default=50.0,
         help="Hz of /feedback/robot_server_state (default 50)",
     )
+    sim.add_argument(
+        "--viewer",
+        action="store_true",
+        help="open MuJoCo's viewer on the simulation (needs a display; off by default)",
+    )
     sim.set_defaults(func=cmd_serve)
 
     rb = command(
@@ -182,6 +187,16 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise CliError(f"--listen/--connect: {e.message}", CANNOT_SERVE) from None
     listen = given or file_endpoints(args.zenoh_config, "listen") or [DEFAULT_ENDPOINT]
     check_listen(listen)
+    if args.command == "sim" and args.viewer:
+        from backends.sim.viewer import no_display
+
+        why = no_display()
+        if why:
+            raise CliError(
+                f"--viewer needs a display: {why}; without one, watch the robot in "
+                "Foxglove with `rgw view`",
+                USAGE,
+            )
     if args.command == "sim":
         from backends.sim import SimBackend
 
@@ -221,6 +236,15 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise CliError(f"--zenoh-config: {e}", CANNOT_SERVE) from None
     except zenoh.ZError as e:
         raise CliError(f"cannot serve on {', '.join(listen)}: {plain(e)}", CANNOT_SERVE) from None
+    viewer = None
+    if getattr(args, "viewer", False):
+        from backends.sim.viewer import Viewer
+
+        try:
+            viewer = Viewer(backend)
+        except Exception as e:  # no OpenGL, a display that refuses the window
+            gw.close()
+            raise CliError(f"--viewer: MuJoCo's viewer did not open: {e}", FAILED) from None
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -234,6 +258,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     try:
         stop.wait()
     finally:
+        if viewer is not None:
+            viewer.close()
         gw.close()
     return OK
 

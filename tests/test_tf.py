@@ -80,3 +80,25 @@ def test_tf_tf_static_and_the_robot_description(tmp_path: Path) -> None:
     assert np.allclose(ft.translation, [x, y, z], atol=1e-4)
     want = pin.Quaternion(qw, qx, qy, qz).toRotationMatrix()
     assert np.allclose(ft.rotation, want, atol=1e-4)
+
+
+def test_sim_viewer_without_a_display_says_so() -> None:
+    """`rgw sim --viewer` with no display: a clear message, before anything starts."""
+    import os
+    import subprocess
+    import sys
+
+    from .conftest import ROOT
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    out = subprocess.run(
+        [sys.executable, "-m", "cli.main", "sim", "--viewer", "--listen", locator(free_port())],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+    )
+    assert out.returncode == 2
+    assert "--viewer needs a display" in out.stderr and "rgw view" in out.stderr
+    assert "Traceback" not in out.stderr
