@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,7 @@ rgw list --json | jq '.[] | select(.kind=="srv") | .name'
 """
 SCHEMA_EXAMPLES = """
 rgw schema /control/move_robot          # an action by name: goal, result and feedback
+rgw schema /control/move_robot --json   # as JSON Schema (the default in a pipe)
 rgw schema --proto /control/move_robot  # a goal to edit and paste into `rgw action`
 rgw schema sensor_msgs/msg/JointState
 rgw schema MoveRobot_Goal
@@ -52,6 +54,21 @@ def register(sub: Subparsers) -> None:
         "--proto",
         action="store_true",
         help="print a ready-to-edit example message (YAML flow), like `ros2 interface proto`",
+    )
+    sc.add_argument(
+        "--json",
+        dest="as_json",
+        action="store_const",
+        const=True,
+        default=None,
+        help="JSON Schema (the default when stdout is not a terminal)",
+    )
+    sc.add_argument(
+        "--text",
+        dest="as_json",
+        action="store_const",
+        const=False,
+        help="one field a line, like `ros2 interface show` (the default on a terminal)",
     )
     sc.add_argument("--all", action="store_true", help="every type of the interface")
     sc.add_argument("--out", default=None, metavar="DIR", help="with --all, write files here")
@@ -201,6 +218,19 @@ def cmd_schema(args: argparse.Namespace) -> int:
             t = parts(e)[role]
         assert t is not None
         print(proto(t))
+        return OK
+    as_json = (not sys.stdout.isatty()) if args.as_json is None else args.as_json
+    if not as_json:
+        from .show import show
+
+        if e is None:
+            assert t is not None
+            print(show(t))
+        else:
+            print(f"{e.name}  ({e.kind}, {e.type}{', twin ' + e.twin if e.twin else ''})")
+            print(f"# {e.summary}")
+            for role, pt in parts(e).items():
+                print(show(pt, f"{role}: "))
         return OK
     if e is None:
         assert t is not None

@@ -94,3 +94,15 @@ def test_doctor_with_no_gateway(run: Run) -> None:
     rep = json.loads(out)
     assert code == exitcodes.NO_GATEWAY and rep["exit"] == exitcodes.NO_GATEWAY
     assert rep["checks"][0]["name"] == "gateway" and rep["checks"][0]["level"] == "fail"
+
+
+def test_schema_as_text_like_interface_show(run: Run) -> None:
+    code, out, _ = run("schema", "/control/move_robot", "--text")
+    assert code == 0
+    lines = out.splitlines()
+    assert lines[0].startswith("/control/move_robot  (act, robot_interfaces/action/MoveRobot")
+    assert "goal: MoveRobot_Goal" in out and "feedback: MoveRobot_Feedback" in out
+    assert "  motion_group: BothArms | Primary | Secondary | Torso | WholeBody" in lines
+    assert "  target: float[] = []" in lines
+    code, out, _ = run("schema", "std_msgs/msg/Header", "--text")
+    assert code == 0 and "    nanosec: int [0, 1000000000) = 0" in out.splitlines()
