@@ -18,7 +18,8 @@ other way, so a hardware backend plugs in beside the simulator unchanged.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Literal, Protocol
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Literal, Protocol, TypeAlias
 
 import msgspec
 
@@ -26,6 +27,9 @@ from schemas import CommandError, Time
 
 if TYPE_CHECKING:
     from .robot.urdf import FrameTree
+
+
+SimHandler: TypeAlias = Callable[[Any], msgspec.Struct]
 
 
 class Unavailable(CommandError):
@@ -114,6 +118,12 @@ class Backend(Provider):
 
     def now(self) -> Time:
         return Time.now()
+
+    def sim_services(self) -> dict[str, tuple[type[msgspec.Struct], SimHandler]]:
+        """Sim-only keys: ``name -> (request type, handler)``, served as ``_sim/NAME``
+        (namespaced) by a gateway on a simulated clock; the handler returns the reply
+        Struct or raises CommandError. None by default (hardware has none)."""
+        return {}
 
     def frame_tree(self) -> FrameTree | None:
         """The robot's links, joints and frames, when it has them: the gateway then

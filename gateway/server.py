@@ -32,18 +32,20 @@ from schemas import (
     Endpoint,
     EndpointInfo,
     GatewayInfo,
+    ServiceType,
     Time,
     message_type,
     served,
 )
 from schemas.catalog import READ_ONLY_SERVICES, Profile
+from schemas.protocol import SimReply
 
 from .provider import Backend, Provider, Unavailable
 from .supervisor import Supervisor
 from .tf import TfPublisher
 from .transport import ActionServer, Format, GoalRejected, Node, PayloadError, ServiceError
 from .transport.config import DEFAULT_ENDPOINT, Mode
-from .transport.keys import gateway_key
+from .transport.keys import gateway_key, key_of
 from .transport.limits import ZENOH_MAX_MESSAGE
 
 log = logging.getLogger("robot_gateway")
@@ -158,10 +160,29 @@ class Gateway:
                 )
         if self.backend.clock == "sim":
             self._publishers["/clock"] = node.publisher("/clock", "state")
+            for name, (req_type, handler) in self.backend.sim_services().items():
+                node.serve(
+                    f"_sim/{name}",
+                    ServiceType(f"_sim/{name}", req_type, SimReply),
+                    self._sim_handler(handler),
+                    key=key_of(f"_sim/{name}", node.namespace),
+                )
         node.queryable(
             gateway_key("info", node.namespace), lambda q, _p, fmt: node.reply(q, self.info(), fmt)
         )
         node.declare_token(gateway_key("alive", node.namespace))
+
+    def _sim_handler(self, handler: Any) -> Any:
+        def handle(req: Any) -> msgspec.Struct:
+            if self.read_only:
+                raise ServiceError("read_only", READ_ONLY)
+            try:
+                out: msgspec.Struct = handler(req)
+            except CommandError as err:
+                raise ServiceError(err.code, str(err), err.field) from err
+            return out
+
+        return handle
 
     def _provider(self, e: Endpoint) -> Provider:
         p = self.owner[e.name]

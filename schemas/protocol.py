@@ -9,6 +9,7 @@ import msgspec
 
 from ._base import MESSAGES, STRUCTS, CommandError, Lenient, Strict, quote
 from .catalog import Endpoint
+from .joints import JOINT_NAMES
 from .std import Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
@@ -182,3 +183,34 @@ def type_of(name: str) -> type[msgspec.Struct]:
     if name in STRUCTS:
         return STRUCTS[name]
     raise KeyError(name)
+
+
+# --- sim-only keys (``_sim/...``): not part of the robot's interface ---------------------
+
+
+class SimMotorDropout_Request(Strict):
+    """``_sim/motor_dropout``: motor ``joint`` (a joint name) leaves EtherCAT OP for
+    ``seconds`` (0, 60]: motor_status INIT, error code 30, robot status Init, brakes on,
+    motions dropped; then it comes back to OP by itself."""
+
+    joint: str
+    seconds: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.joint not in JOINT_NAMES:
+            raise CommandError(
+                "unknown_name",
+                f"unknown joint {quote(self.joint)}; joints are {', '.join(JOINT_NAMES)}",
+                "joint",
+            )
+        if not 0.0 < self.seconds <= 60.0:
+            raise CommandError(
+                "out_of_range", f"must be in (0, 60] s, got {self.seconds}", "seconds"
+            )
+
+
+class SimReply(Lenient):
+    """The reply of a ``_sim/...`` key."""
+
+    success: bool = True
+    message: str = ""

@@ -14,16 +14,19 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
+import msgspec
 import numpy as np
 
 from gateway.control.core import PROVIDES as CORE
 from gateway.control.core import RobotCore
 from gateway.control.kinematics import Kinematics
 from gateway.control.safety import Fault
+from gateway.provider import SimHandler
 from gateway.robot import HOME, limits_from_description, mjcf
 from gateway.robot.parts import Tool
 from gateway.robot.urdf import FrameTree
 from schemas import JOINT_NAMES, CommandError
+from schemas.protocol import SimMotorDropout_Request, SimReply
 
 from . import world
 from .periphery import PROVIDES as PERIPHERY
@@ -104,6 +107,15 @@ class SimBackend(RobotCore):
 
     def after_step(self, k: int, t: float) -> None:
         self.periphery.publish(k, t, self.hub)
+
+    def sim_services(self) -> dict[str, tuple[type[msgspec.Struct], SimHandler]]:
+        return {"motor_dropout": (SimMotorDropout_Request, self._motor_dropout)}
+
+    def _motor_dropout(self, req: SimMotorDropout_Request) -> SimReply:
+        self.controller.motor_dropout(JOINT_NAMES.index(req.joint), req.seconds)
+        return SimReply(
+            success=True, message=f"{req.joint} drops out of EtherCAT OP for {req.seconds:g} s"
+        )
 
     def protective_stop(self, fault: Fault) -> None:
         self.periphery.base.stop(self.robot.time)

@@ -97,6 +97,14 @@ class SetCartesianGains:
     damping_ratio: float | None = None
 
 
+@dataclass(frozen=True, slots=True)
+class MotorDropout:
+    """Motor ``joint`` (index) drops out of EtherCAT OP for ``seconds`` (sim only)."""
+
+    joint: int
+    seconds: float
+
+
 Command = (
     TrackJoints
     | StreamFrame
@@ -109,4 +117,5 @@ Command = (
     | SwitchMode
     | SetJointGains
     | SetCartesianGains
+    | MotorDropout
 )

@@ -24,7 +24,7 @@ from typing import Any, Final
 import numpy as np
 from ruckig import Result
 
-from schemas import CommandError
+from schemas import JOINT_NAMES, CommandError
 
 from . import commands as cmd
 from . import requests
@@ -34,6 +34,7 @@ from .laws import Laws
 from .limits import Limits
 from .modes import RunMode, Status
 from .motions import Motion, MotionError, Reference, Stream
+from .motors import OFFLINE_CODE, Motors
 from .properties import apply_property
 from .safety import Fault, Safety
 from .state import State, snapshot
@@ -82,6 +83,7 @@ class Controller:
         self.laws = Laws(kin, N)
         self.safety = Safety(kin, N, friction, dt)
         self.thermal = ThermalModel(N)
+        self.motors = Motors(N)
         self.tracker = Tracker(N, dt, self.ref)
         self.error = ""
         self.error_code = [0] * N
@@ -225,6 +227,8 @@ class Controller:
                     self.laws.gains.stiffness = stiffness
                 if damping is not None:
                     self.laws.gains.damping = damping
+            case cmd.MotorDropout(joint, seconds):
+                self._dropout(joint, seconds, t)
             case cmd.SetCartesianGains(stiffness, ratio):
                 if stiffness is not None:
                     self.laws.gains.cart_stiffness = stiffness
@@ -303,25 +307,45 @@ class Controller:
         if stop is not None:
             self._stopper = stop
 
-    def _fault(self, fault: Fault) -> None:
-        why, goals = fault.why, self.goals
-        goals.drop_reserved(f"dropped: fault: {why}")
-        self.status = Status.ERROR
-        self.error = why
-        self.error_code = [0] * N
-        self.error_code[fault.joint] = fault.code
+    def motor_dropout(self, joint: int, seconds: float) -> None:
+        """Make motor ``joint`` (index) drop out of OP for ``seconds`` (any thread)."""
+        if not 0 <= joint < N:
+            raise ValueError(f"joint index must be in [0, {N}), got {joint}")
+        self.post(cmd.MotorDropout(joint, seconds))
+
+    def _dropout(self, joint: int, seconds: float, t: float) -> None:
+        self.motors.drop(joint, t, seconds)
+        why = f"motor drop-out: {JOINT_NAMES[joint]} left EtherCAT OP (code {OFFLINE_CODE})"
+        self._drop_motions(why)
+        if self.status != Status.ERROR:
+            self.status = Status.INIT
+        self.error_code[joint] = OFFLINE_CODE
+        if self.on_fault is not None:
+            self.on_fault(Fault(why, joint, OFFLINE_CODE))
+
+    def _drop_motions(self, why: str) -> None:
+        """End the active motion and the queue for ``why``; hold where the robot is."""
+        goals = self.goals
+        goals.drop_reserved(f"dropped: {why}")
         m = goals.active
         if m is not None:
             goals.latest_errordrop = m.request_id
             if isinstance(m, Stream):
-                self._close_stream(m, f"fault: {why}")
+                self._close_stream(m, why)
             else:
-                m.finish(False, f"fault: {why}")
+                m.finish(False, why)
                 goals.active = None
         for m in goals.take_queue():
-            m.finish(False, f"dropped: fault: {why}")
+            m.finish(False, f"dropped: {why}")
             goals.latest_errordrop = m.request_id
         self._hold_here()
+
+    def _fault(self, fault: Fault) -> None:
+        self.status = Status.ERROR
+        self.error = fault.why
+        self.error_code = [0] * N
+        self.error_code[fault.joint] = fault.code
+        self._drop_motions(f"fault: {fault.why}")
         if self.on_fault is not None:
             self.on_fault(fault)
 
@@ -333,11 +357,15 @@ class Controller:
             self.ref.q[:] = q
             self._reset_tracker(stop=False)
         self._process_inbox(t)
-        if self.status == Status.INIT and t - self._start_t >= INIT_S:
+        if self.motors.update(t):  # the last motor is back in OP
+            self.error_code = [0 if c == OFFLINE_CODE else c for c in self.error_code]
+            self._hold_here()
+            self.safety.reset()
+        if self.status == Status.INIT and t - self._start_t >= INIT_S and not self.motors.dropped:
             self.status = Status.IDLE
         kin, ref = self.kin, self.ref
 
-        if self.mode == RunMode.SLEEP:
+        if self.mode == RunMode.SLEEP or self.motors.dropped:  # brakes hold the joints
             ref.q[:] = q
             ref.qd[:] = 0.0
             self.torques[:] = 0.0

@@ -157,7 +157,7 @@ class RobotCore(Backend):
 
     def in_protective_stop(self) -> bool:
         """A fault holds the whole robot until set_property ClearError."""
-        return self.controller.status == Status.ERROR
+        return self.controller.status == Status.ERROR or self.controller.motors.dropped
 
     def _protective_stop(self, fault: Fault) -> None:
         self.protective_stop(fault)

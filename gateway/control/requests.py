@@ -36,6 +36,14 @@ def check_ready(ctl: Controller, what: str) -> None:
             f"{what} refused: the robot is in Error ({ctl.error}); set_property ClearError first",
             "",
         )
+    if ctl.motors.dropped:
+        names = ", ".join(JOINT_NAMES[j] for j in ctl.motors.offline())
+        raise CommandError(
+            "robot_init",
+            f"{what} refused: the robot is in Init, motor {names} is not in EtherCAT OP "
+            "(code 30); it moves again once every motor is back",
+            "",
+        )
     if ctl.mode == RunMode.SLEEP:
         raise CommandError(
             "robot_asleep", f'{what} refused: the robot sleeps (EnableSleep "0" wakes it)', ""

@@ -50,7 +50,7 @@ def snapshot(ctl: Controller, t: float, q: np.ndarray, qd: np.ndarray, wrench: n
         latest_queued_id=goals.latest_queued,
         latest_finished_id=goals.latest_finished,
         latest_errordrop_id=goals.latest_errordrop,
-        motor_status=["OP"] * N,
+        motor_status=list(ctl.motors.status),
         temperature=ctl.thermal.T.copy(),
         error_code=list(ctl.error_code),
         wrench=wrench.copy(),
