@@ -360,3 +360,20 @@ def test_base_and_sensors_through_ros(ros: Node, stack: Any) -> None:
         for s in subs:
             ros.destroy_subscription(s)
         ros.destroy_publisher(pub)
+
+
+def test_robot_description_is_latched(ros: Node, stack: Any) -> None:
+    """A late subscriber gets the URDF (transient local), as from robot_state_publisher."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    got: list[Any] = []
+    qos = QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    )
+    sub = ros.create_subscription(String, "/robot_description", got.append, qos)
+    try:
+        assert spin_until(ros, lambda: got)
+        assert got[0].data.startswith("<?xml") and '<joint name="LEFT_J1"' in got[0].data
+    finally:
+        ros.destroy_subscription(sub)

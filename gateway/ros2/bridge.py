@@ -44,10 +44,11 @@ from rclpy.action.server import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node as RosNode
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from gateway.client import Robot, connect
 from gateway.transport import CODEC, ActionClient, GoalRejected, ServiceError, format_of
+from gateway.transport.keys import gateway_key
 from schemas import (
     ACTIONS,
     BY_NAME,
@@ -56,6 +57,7 @@ from schemas import (
     STATUS_SUCCEEDED,
     ActionType,
     Clock,
+    String,
 )
 from schemas import message_type as struct_of_topic
 
@@ -111,6 +113,7 @@ class Bridge:
             except InterfaceMissing as e:
                 self.skipped[ep.name] = str(e)
         self._bridge_clock()
+        self._bridge_description()
         if self.skipped:
             pkgs = sorted({why.split("'")[1] for why in self.skipped.values() if "'" in why})
             log.warning(
@@ -273,6 +276,35 @@ class Bridge:
             self.skipped["/clock"] = str(e)
             return
         self._topic_out("/clock", cls, Clock, RELIABLE)
+
+    def _bridge_description(self) -> None:
+        """``/robot_description`` (std_msgs/String, latched: transient local, depth 1), as
+        robot_state_publisher gives it, from the gateway's ``_gateway/robot_description``.
+        ``/tf`` and ``/tf_static`` need tf2_msgs, which no wheel provides yet."""
+        try:
+            cls = ros_class("std_msgs/msg/String")
+            body = self.robot.node.query(
+                gateway_key("robot_description", self.robot.node.namespace), String, timeout=5.0
+            )
+        except Exception as e:  # no robot model on this backend, or no std_msgs
+            log.info("/robot_description: not published (%s)", e)
+            return
+        latched = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        pub = self.node.create_publisher(cls, self.ros_name("/robot_description"), latched)
+        pub.publish(cls(data=body.data))
+        self._keep.append(pub)
+        log.info("/robot_description: the URDF, latched (%d bytes)", len(body.data))
+        try:
+            ros_class("tf2_msgs/msg/TFMessage")
+        except InterfaceMissing:
+            log.info(
+                "/tf, /tf_static: tf2_msgs is not installed here; the frame tree stays "
+                "on Zenoh (tf, tf_static)"
+            )
 
     # --- life ---------------------------------------------------------------------------
 
