@@ -272,10 +272,16 @@ class Controller:
         self._hold_here()  # whatever the mode, the reference restarts from the robot
         self.safety.reset()
 
-    def _close_stream(self, s: Stream, why: str) -> None:
+    def _close_stream(self, s: Stream, why: str, hold_here: bool = False) -> None:
+        """End the stream. A finished stream comes to rest at its last frame; one whose
+        client went silent (``hold_here``, the watchdog) decelerates within the limits
+        from where it is (ruling 7): the last frame may be far ahead, and nobody is
+        there any more to want it reached."""
         s.closed = why
         s.state = "closed"
-        if s.prev_target is not None:  # come to rest at the last frame
+        if hold_here:
+            self._reset_tracker(stop=True)
+        elif s.prev_target is not None:  # come to rest at the last frame
             self.tracker.track_to(s.idx, s.prev_target)
         with self.goals.lock:
             self.goals.latest_finished = s.request_id
@@ -417,7 +423,7 @@ class Controller:
                 self._reset_tracker(stop=False)
             return
         if isinstance(m, Stream) and t - m.last_frame > m.watchdog:
-            self._close_stream(m, f"watchdog: no frame for {m.watchdog:g} s")
+            self._close_stream(m, f"watchdog: no frame for {m.watchdog:g} s", hold_here=True)
         if tracker.tracking:
             if tracker.step() == Result.Finished:
                 if tracker.stopping:
