@@ -161,8 +161,8 @@ class FoxgloveView(ServerListener):
             if spec.kind != "tf":  # the frame tree is /tf below, in Foxglove's own type
                 self._json_channel(spec)
         self.tf = fch.FrameTransformsChannel("/tf", context=ctx)
-        self._feed(self.tf, "tf", lambda m, _b, _t: self.tf.log(frame_transforms(m)))
-        self._feed(self.tf, "tf_static", lambda m, _b, _t: self._on_static(m))
+        self._feed(self.tf, "tf", lambda m, _b, t: self.tf.log(frame_transforms(m), log_time=t))
+        self._feed(self.tf, "tf_static", lambda m, _b, t: self._on_static(m, t))
         self.description = foxglove.Channel(
             "/robot_description",
             schema=foxglove.Schema(
@@ -188,7 +188,7 @@ class FoxgloveView(ServerListener):
     @staticmethod
     def _scan_to(ch: Any) -> Callable[[Any, bytes, int], None]:
         def fn(m: Any, _data: bytes, t: int) -> None:
-            ch.log(laser_scan(m, t))
+            ch.log(laser_scan(m, t), log_time=t)
 
         return fn
 
@@ -201,7 +201,8 @@ class FoxgloveView(ServerListener):
                     timestamp=_ts(t),
                     frame_id=m.get("header", {}).get("frame_id") or frame,
                     pose=_pose(p.get("pose", p)),  # Odometry or PoseStamped
-                )
+                ),
+                log_time=t,
             )
 
         return fn
@@ -231,7 +232,8 @@ class FoxgloveView(ServerListener):
                         frame_id=m.get("header", {}).get("frame_id", ""),
                         data=m.get("data", b""),
                         format=m.get("format", "jpeg"),
-                    )
+                    ),
+                    log_time=t,
                 ),
             )
         else:
@@ -248,7 +250,8 @@ class FoxgloveView(ServerListener):
                         encoding=m.get("encoding", ""),
                         step=m.get("step", 0),
                         data=m.get("data", b""),
-                    )
+                    ),
+                    log_time=t,
                 ),
             )
 
@@ -313,20 +316,24 @@ class FoxgloveView(ServerListener):
                 message=m.get("message", ""),
                 name=m.get("source", ""),
                 file=m.get("code", ""),
-            )
+            ),
+            log_time=t,
         )
 
-    def _on_static(self, m: dict[str, Any]) -> None:
+    def _on_static(self, m: dict[str, Any], t_ns: int) -> None:
         for t in m.get("transforms", []):
             self._static[t.get("child_frame_id", "")] = t
-        self.tf.log(frame_transforms(m))
+        self.tf.log(frame_transforms(m), log_time=t_ns)
 
     def _repeat(self) -> None:
         """Static frames every second, the URDF every two: late panels get them too."""
         k = 0
         while not self._stop.wait(1.0):
             if self._static:
-                self.tf.log(frame_transforms({"transforms": list(self._static.values())}))
+                self.tf.log(
+                    frame_transforms({"transforms": list(self._static.values())}),
+                    log_time=self._now(),
+                )
             if k % 2 == 0:
                 self._send_description()
             k += 1
