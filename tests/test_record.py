@@ -403,6 +403,8 @@ def test_record_a_simulation_in_simulated_time(tmp_path: Path) -> None:
             by.setdefault(ch.topic, []).append((m.log_time, msgspec.json.decode(m.data)))
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
     assert meta["robot_gateway"]["clock"] == "sim"
+    (_, urdf), *_ = by.pop("/robot_description")  # the robot, for Foxglove and replays
+    assert urdf["data"].startswith("<?xml") and 'name="LEFT_J7"' in urdf["data"]
     joints = by["/feedback/joint_sim"]
     stamps = [t for t, _ in joints]
     assert all(b > a for a, b in itertools.pairwise(stamps))

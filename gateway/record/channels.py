@@ -34,11 +34,12 @@ from schemas import (
     GoalStatusArray,
     Header,
     Quaternion,
+    String,
     Vector3,
     message_type,
 )
 
-Kind = Literal["pub", "sub", "feedback", "status", "clock", "events", "tf"]
+Kind = Literal["pub", "sub", "feedback", "status", "clock", "events", "tf", "description"]
 
 #: Channels that only a user may ask for (many megabytes a second).
 HEAVY_QOS: Final = frozenset({"image"})
@@ -81,6 +82,16 @@ class ChannelSpec:
 
     def schema(self) -> bytes:
         return json.dumps(inline_schema(self.schema_struct or self.struct)).encode()
+
+
+#: the URDF, from ``_gateway/robot_description``: one message at the start of a recording
+DESCRIPTION: Final = ChannelSpec(
+    "/robot_description",
+    "_gateway/robot_description",
+    "description",
+    "std_msgs/msg/String",
+    String,
+)
 
 
 def inline_schema(t: type[msgspec.Struct]) -> dict[str, Any]:

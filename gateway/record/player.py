@@ -39,6 +39,7 @@ from schemas import (
     Event,
     GatewayInfo,
     GoalStatusArray,
+    String,
     Time,
     message_type,
 )
@@ -282,6 +283,7 @@ class Player:
         self._pubs: dict[int, Any] = {}
         self._tracks: dict[int, Track] = {}
         self._clock_pub: Any = None
+        self._description: String | None = None
 
     # --- where it plays ----------------------------------------------------------------
 
@@ -342,6 +344,19 @@ class Player:
         node.queryable(gateway_key("info", ns), lambda q, _p, fmt: node.reply(q, gi, fmt))
         node.declare_token(gateway_key("alive", ns))
 
+    def _serve_description(self, data: bytes) -> None:
+        if self._description is not None:
+            return
+        try:
+            self._description = String(data=msgspec.json.decode(data)["data"])
+        except (msgspec.DecodeError, KeyError, TypeError):
+            return
+        node, desc = self.node, self._description
+        node.queryable(
+            gateway_key("robot_description", node.namespace),
+            lambda q, _p, f: node.reply(q, desc, f),
+        )
+
     def _publisher(self, key: str, qos: str) -> Any:
         # The class's priority, but blocking rather than dropping when a link is busy
         # (images excepted): a replay is worth nothing if it loses messages, and unlike a
@@ -397,6 +412,10 @@ class Player:
                 continue
             if t.is_command and not self.commands:
                 stats.skipped_commands += 1
+                continue
+            if t.kind == "description":  # served as the gateway serves it, not published
+                if not self.live_robot:
+                    self._serve_description(m.data)
                 continue
             if self.live_robot and not t.is_command:
                 continue

@@ -35,7 +35,7 @@ from schemas import GatewayInfo
 
 from ..transport.codec import format_of
 from ..transport.keys import key_of
-from .channels import ChannelSpec
+from .channels import DESCRIPTION, ChannelSpec
 from .mcapfile import DiskFull, RecordingFile
 
 log = logging.getLogger("robot_gateway.record")
@@ -167,9 +167,35 @@ class Recorder:
                     f"the gateway runs on simulated time but published no clock within "
                     f"{clock_timeout:g} s"
                 )
+        self._record_description()
         self._thread.start()
         for i, spec in enumerate(self.channels):
             self._pull(key_of(spec.key, self.namespace), self._handler(i))
+
+    def _record_description(self) -> None:
+        """The gateway's URDF as the first message of ``/robot_description``, so that
+        Foxglove draws the robot from the file and a replay serves it again."""
+        try:
+            replies = self.session.get(
+                key_of("_gateway/robot_description", self.namespace) + "?encoding=json",
+                timeout=2.0,
+            )
+            body = next((r.ok.payload.to_bytes() for r in replies if r.ok is not None), b"")
+        except Exception:
+            body = b""
+        if not body:
+            return  # no robot model on this backend
+        spec = DESCRIPTION
+        t = self.clock.at(time.monotonic_ns()) if self.sim else time.time_ns()
+        cid = self.out.channel(spec.topic, spec.schema_name, spec.schema(), spec.metadata())
+        self.out.add(cid, t, t, body, 0)
+        st = self.stats
+        st.messages += 1
+        st.data_bytes += len(body)
+        st.per_topic[spec.topic] = 1
+        st.first_ns = st.last_ns = t
+        self.out.flush()
+        st.committed += 1
 
     def _pull(self, key: str, fn: Callable[[zenoh.Sample], None]) -> None:
         sub = self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(self.fifo))
