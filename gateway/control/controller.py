@@ -1,8 +1,8 @@
 """The controller: the 1 kHz cycle from joint state to joint torques.
 
 Each cycle (:meth:`Controller.update`): apply the commands that arrived since the last
-cycle (:mod:`.commands`, dispatched by type), start the next queued motion
-(:mod:`.goals`), let the active motion (or the online tracker, :mod:`.tracker`) write
+cycle (:mod:`.commands`, dispatched by type in :mod:`.inbox`), start the next queued
+motion (:mod:`.goals`), let the active motion (or the online tracker, :mod:`.tracker`) write
 the joint reference, turn reference and state into torques for the run mode
 (:mod:`.laws`), clamp them to the effort limits scaled by the safety level, and check
 safety (:mod:`.safety`). A fault stops the robot where it is, drops the queue, holds
@@ -16,7 +16,6 @@ checked there and posted to the loop, which never waits on them.
 from __future__ import annotations
 
 import threading
-import time
 from collections import deque
 from collections.abc import Callable
 from typing import Any, Final
@@ -27,7 +26,7 @@ from ruckig import Result
 from schemas import JOINT_NAMES, CommandError
 
 from . import commands as cmd
-from . import requests
+from . import inbox, requests
 from .goals import Goals, Ticket
 from .kinematics import Kinematics
 from .laws import Laws
@@ -44,7 +43,6 @@ from .tracker import Tracker
 N: Final = 20
 INIT_S: Final = 0.05  # motors reach OP this long after start
 THERMAL_EVERY: Final = 10  # cycles between thermal model updates
-EE_IK_STEPS: Final = 5  # damped least-squares steps per end-effector frame
 
 __all__ = ["Controller", "State", "Ticket"]
 
@@ -186,74 +184,7 @@ class Controller:
 
     def _process_inbox(self, t: float) -> None:
         while self._inbox:
-            self._apply(self._inbox.popleft(), t)
-
-    def _apply(self, c: cmd.Command, t: float) -> None:
-        match c:
-            case cmd.TrackJoints(idx, target):
-                if (
-                    self.goals.active is None
-                    and self.status != Status.ERROR
-                    and self.mode != RunMode.SLEEP
-                ):
-                    self.tracker.track_to(idx, target)
-            case cmd.StreamFrame(s, data, finished):
-                self._frame(s, data, finished, t)
-            case cmd.CloseStream(s, why):
-                active = self.goals.active
-                if isinstance(active, Stream) and active is s and not s.closed:
-                    self._close_stream(s, why)
-            case cmd.StopMove(stop):
-                self._stop_all(stop, "dropped by StopMove")
-            case cmd.Cancel(motion):
-                active = self.goals.active
-                if active is not None and motion is active:
-                    self.goals.latest_errordrop = active.request_id
-                    self._stop_active("canceled")
-            case cmd.UpdateLimits():
-                self._set_limits()
-            case cmd.SetTcp(side, pose):
-                self.kin.set_tcp(side, pose)
-            case cmd.ClearError():
-                if self.status == Status.ERROR:
-                    self.status = Status.IDLE
-                    self.error = ""
-                    self.error_code = [0] * N
-                    self.safety.reset()
-            case cmd.SwitchMode(mode):
-                self._switch_mode(mode)
-            case cmd.SetJointGains(stiffness, damping):
-                if stiffness is not None:
-                    self.laws.gains.stiffness = stiffness
-                if damping is not None:
-                    self.laws.gains.damping = damping
-            case cmd.MotorDropout(joint, seconds):
-                self._dropout(joint, seconds, t)
-            case cmd.SetCartesianGains(stiffness, ratio):
-                if stiffness is not None:
-                    self.laws.gains.cart_stiffness = stiffness
-                if ratio is not None:
-                    self.laws.gains.cart_damping_ratio = ratio
-
-    def _frame(self, s: Stream, data: Any, finished: bool, t: float) -> None:
-        if not isinstance(self.goals.active, Stream) or s is not self.goals.active or s.closed:
-            return
-        s.last_frame = t
-        s.frames += 1
-        if self.frame_applied is not None:  # a benchmark's probe
-            self.frame_applied.append(time.perf_counter())
-        if data is not None:
-            if s.ee:
-                q = (self.ref.q if s.prev_q is None else s.prev_q).copy()
-                for side, T in data.items():
-                    for _ in range(EE_IK_STEPS):
-                        self.kin.ik_step(q, side, T)
-                s.prev_q = q
-                self.tracker.stream_target(s, t, q[s.idx], finished)
-            else:
-                self.tracker.stream_target(s, t, data, finished)
-        if finished:
-            self._close_stream(s, "streaming_finished")
+            inbox.apply(self, self._inbox.popleft(), t)
 
     def _hold_here(self) -> None:
         """The reference restarts from where the robot is, at rest."""
