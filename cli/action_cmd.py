@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import queue
+import signal
 import sys
 import threading
 import time
@@ -158,41 +159,80 @@ def cmd_action(args: argparse.Namespace) -> int:
     inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
     with connect(args) as robot:
         names.check_served(args.name, e, robot.info)
-        try:
-            handle = robot.send_goal(
-                args.name, goal, on_feedback=lambda fb: inbox.put(("fb", fb)),
-                timeout=timeout_of(args),
-            )  # fmt: skip
-        except GoalRejected as err:
-            print(f"goal rejected: {err}", file=sys.stderr)
-            return REJECTED
-        except ServiceError as err:
-            print(f"rgw: {args.name}: {err.message} [{err.code}]", file=sys.stderr)
-            return error_code(err.code)
-        except TimeoutError:
-            raise CliError(
-                f"{args.name}: the goal was not answered within {timeout_of(args):g} s",
-                TIMEOUT,
-            ) from None
-        view.accepted(handle.goal_id)
-
-        def wait_result() -> None:  # on a thread, so Ctrl-C can cancel the goal now
+        with Interrupts() as ctrl_c:  # from here on, Ctrl-C cancels the goal
             try:
-                inbox.put(("res", handle.result()))
-            except Exception as err:
-                inbox.put(("err", err))
+                handle = robot.send_goal(
+                    args.name, goal, on_feedback=lambda fb: inbox.put(("fb", fb)),
+                    timeout=timeout_of(args),
+                )  # fmt: skip
+            except GoalRejected as err:
+                print(f"goal rejected: {err}", file=sys.stderr)
+                return REJECTED
+            except ServiceError as err:
+                print(f"rgw: {args.name}: {err.message} [{err.code}]", file=sys.stderr)
+                return error_code(err.code)
+            except TimeoutError:
+                raise CliError(
+                    f"{args.name}: the goal was not answered within {timeout_of(args):g} s",
+                    TIMEOUT,
+                ) from None
+            view.accepted(handle.goal_id)
 
-        threading.Thread(target=wait_result, daemon=True).start()
-        try:
-            return _follow(args, view, handle, inbox)
-        finally:
-            view.close()
+            def wait_result() -> None:  # on a thread, so Ctrl-C can cancel the goal now
+                try:
+                    inbox.put(("res", handle.result()))
+                except Exception as err:
+                    inbox.put(("err", err))
+
+            threading.Thread(target=wait_result, daemon=True).start()
+            try:
+                return _follow(args, view, handle, inbox, ctrl_c)
+            finally:
+                view.close()
 
 
-def _follow(args: argparse.Namespace, view: View, handle: Any, inbox: queue.Queue[Any]) -> int:
+class Interrupts:
+    """Ctrl-C counted by a signal handler, so one that comes at any moment (even while
+    the goal is being sent) cancels the goal instead of leaving it running."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.seen = 0
+        self._old: Any = None
+
+    def __enter__(self) -> Interrupts:
+        self._old = signal.signal(signal.SIGINT, self._on)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        signal.signal(signal.SIGINT, self._old)
+
+    def _on(self, *_: object) -> None:
+        self.count += 1
+
+    def new(self) -> bool:
+        fresh = self.count > self.seen
+        self.seen = self.count
+        return fresh
+
+
+def _follow(
+    args: argparse.Namespace,
+    view: View,
+    handle: Any,
+    inbox: queue.Queue[Any],
+    ctrl_c: Interrupts,
+) -> int:
     deadline = None if args.timeout is None else time.monotonic() + args.timeout
     timed_out = False
     while True:
+        if ctrl_c.new():
+            if view.canceling:
+                view.note("rgw: interrupted again; the goal may still be canceling")
+                return CANCELED
+            view.note("canceling...")
+            view.canceling = True
+            handle.cancel(timeout=timeout_of(args))
         try:
             kind, item = inbox.get(timeout=0.05)
         except queue.Empty:
@@ -201,14 +241,6 @@ def _follow(args: argparse.Namespace, view: View, handle: Any, inbox: queue.Queu
                 view.note(f"no result within {args.timeout:g} s: canceling...")
                 view.canceling = True
                 handle.cancel(timeout=5.0)
-            continue
-        except KeyboardInterrupt:
-            if view.canceling:
-                view.note("rgw: interrupted again; the goal may still be canceling")
-                return CANCELED
-            view.note("canceling...")
-            view.canceling = True
-            handle.cancel(timeout=timeout_of(args))
             continue
         if kind == "fb":
             view.feedback(item)

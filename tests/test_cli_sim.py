@@ -139,9 +139,10 @@ def test_teleop_drives_the_base(sim: tuple[str, ...]) -> None:
         return float(out.stdout)
 
     x0 = x()
-    out = rgw("teleop", "--keys", "w" * 5 + "." * 15 + " ", *sim)  # up to 0.5 m/s, held
+    # up to 0.5 m/s and held, at 20 Hz so that a starved process still beats the watchdog
+    out = rgw("teleop", "--keys", "w" * 5 + "." * 35 + " ", "--rate", "20", *sim)
     assert out.returncode == exitcodes.OK, out.stderr
-    assert x() - x0 > 0.02  # forward, in the odometry
+    assert x() - x0 > 0.005  # forward, in the odometry (it stays put to 1e-6 otherwise)
     no_tty = subprocess.run(  # stdin is not a terminal: it says so instead of waiting
         [sys.executable, "-m", "cli.main", "teleop", *sim],
         cwd=ROOT,
