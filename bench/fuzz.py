@@ -116,8 +116,15 @@ def main() -> None:
         sent: Counter[str] = Counter()
         problems: list[str] = []
         t0 = time.perf_counter()
-        for t in ts:
+        for i, t in enumerate(ts):
             run_target(t, per, prober, sent, problems)
+            done = sum(sent.values())
+            el = time.perf_counter() - t0
+            print(  # progress, so that a run cut short still says what it did
+                f"  [{i + 1}/{len(ts)}] {t.key}: {done} sent in {el:.0f} s, "
+                f"{len(problems)} wrong, gateway RSS {proc.memory_info().rss / 2**20:.0f} MiB",
+                flush=True,
+            )
             alive = gw.poll() is None
             if not alive:
                 problems.append(f"the gateway exited with {gw.returncode}")

@@ -283,3 +283,33 @@ def _ok(raw: Raw, key: str) -> bool:
         return "ok" in raw.get(key, timeout=1.0)
     except TimeoutError:
         return False
+
+
+# --- item 12: a clean shutdown is quiet -----------------------------------------------
+
+
+def test_a_clean_shutdown_of_rgw_sim_leaks_nothing(tmp_path: Path) -> None:
+    """``rgw sim`` stopped by SIGTERM after a motion prints no "nanobind: leaked" lines
+    (a gateway of before the core's loop printed about twenty: Ruckig objects alive at
+    interpreter exit)."""
+    from .conftest import GatewayProcess
+
+    gp = GatewayProcess(free_port(), tmp_path, "--speed", "0", command="sim")
+    raw = Raw(gp.port)
+    try:
+        assert wait_until(lambda: _ok(raw, "_gateway/info"), 60, 0.2)
+        goal = {"goal": {"type": "MoveJoint", "motion_group": "Torso", "target": [0.02, 0.02, 0]}}
+        r = raw.get("control/move_robot_sim/_action/send_goal", json.dumps(goal).encode())
+        assert r["ok"]["accepted"] is True, r
+        gid = r["ok"]["goal_id"]
+        res = raw.get(
+            "control/move_robot_sim/_action/get_result",
+            json.dumps({"goal_id": gid}).encode(),
+            timeout=60,
+        )
+        assert res["ok"]["status"] in (4, 6), res
+    finally:
+        raw.close()
+        out = gp.stop()
+    assert gp.proc.returncode == 0, out[-2000:]
+    assert "leaked" not in out, out[-2000:]

@@ -26,8 +26,8 @@ The roles, from the catalog (so a new endpoint gets the right role by its kind):
   one whose samples on the robot's state keys are let through.
 
 Zenoh refuses a client without a valid user and password when the session opens. What
-a role may not do never reaches the gateway: a viewer's goal gets no reply at once (the
-SDK says no route), its command samples are dropped, and nobody but the gateway's user
+a role may not do never reaches the gateway: a viewer's goal query ends at once with no
+reply (not after its timeout), its command samples are dropped, and nobody but the gateway's user
 can publish on a state key, so a spoofing peer's samples never reach a subscriber.
 """
 

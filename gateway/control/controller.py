@@ -386,6 +386,11 @@ class Controller:
             busy = goals.active is not None or self.tracker.tracking or bool(goals.queue)
             self.status = Status.RUNNING if busy else Status.IDLE
 
+    def close(self) -> None:
+        """Free what the loop allocated once (the tracker's Ruckig objects); call after
+        the loop has stopped."""
+        self.tracker.close()
+
     def take_snapshot(self, t: float, q: np.ndarray, qd: np.ndarray, wrench: np.ndarray) -> State:
         """Copy the state for publication (call from the loop thread)."""
         return snapshot(self, t, q, qd, wrench)

@@ -135,6 +135,10 @@ class RobotCore(Backend):
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5)
+        if self._thread is None or not self._thread.is_alive():
+            # Free the Ruckig objects now: alive at interpreter exit, nanobind reports
+            # each of them (and their types and functions) as leaked.
+            self.controller.close()
         gc.unfreeze()  # and let what we leave behind be collected again
 
     def on_cycle(self, fn: Callable[[Any], None]) -> None:

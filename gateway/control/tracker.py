@@ -131,6 +131,12 @@ class Tracker:
     def moving_target(self) -> bool:
         return any(self.inp.target_velocity)
 
+    def close(self) -> None:
+        """Release the Ruckig objects (the tracker is not used after this)."""
+        for name in ("otg", "inp", "out"):
+            self.__dict__.pop(name, None)
+        self.tracking = False
+
     def follow(self, q: np.ndarray) -> None:
         """Asleep: the tracker's start follows the joints (the brakes hold them)."""
         self.inp.current_position = q.tolist()
