@@ -385,17 +385,22 @@ def test_record_a_simulation_in_simulated_time(tmp_path: Path) -> None:
             text=True,
         )
         assert proc.stderr is not None
-        with proc.stderr:
-            line = proc.stderr.readline()
-            assert line.startswith("recording 4 topics"), line + proc.stderr.read()
-            t_start = backend.robot.time
-            res = robot.action(
-                "/control/move_robot",
-                {"type": "MoveJoint", "motion_group": "Torso", "target": [0.02, -0.05, 0.03]},
-                timeout=60,
-            )
-            assert res.status == 4
-            assert proc.wait(timeout=60) == 0, proc.stderr.read()
+        try:
+            with proc.stderr:
+                line = proc.stderr.readline()
+                assert line.startswith("recording 4 topics"), line + proc.stderr.read()
+                t_start = backend.robot.time
+                res = robot.action(
+                    "/control/move_robot",
+                    {"type": "MoveJoint", "motion_group": "Torso", "target": [0.02, -0.05, 0.03]},
+                    timeout=60,
+                )
+                assert res.status == 4
+                assert proc.wait(timeout=60) == 0, proc.stderr.read()
+        finally:  # a failed check must not leave the recorder running
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
     by: dict[str, list[Any]] = {}
     with path.open("rb") as f:
         reader = make_reader(f)
