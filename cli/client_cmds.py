@@ -127,6 +127,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         f"[bold]{info.name}[/bold] {info.version}, contract {info.contract_version}, "
         f"backend [bold]{info.backend}[/bold], clock {info.clock}, names {info.names}, "
         f"namespace {ns}, encoding {info.encoding}"
+        + (f", state in {info.state_dir}" if info.state_dir else "")
     )
     table = Table(box=None, pad_edge=False, show_edge=False)
     for col in ("NAME", "KIND", "TYPE", "AVAILABLE"):

@@ -84,7 +84,8 @@ def serve_options(s: argparse.ArgumentParser) -> None:
         "--state-dir",
         default=None,
         metavar="DIR",
-        help="where the gateway keeps its state (start-up mode)",
+        help="where the gateway keeps what survives a restart: start-up mode, maps "
+        "(default: the user state directory, robot-gateway/BACKEND/NAMESPACE)",
     )
 
 
@@ -123,6 +124,12 @@ def register(sub: Subparsers) -> None:
         default="hands",
         metavar="TOOLS",
         help="hands (default), grippers, or per arm: left=hand,right=gripper",
+    )
+    sim.add_argument(
+        "--map-dir",
+        default=None,
+        metavar="DIR",
+        help="the map folder (default STATE_DIR/maps)",
     )
     sim.add_argument(
         "--state-rate",
@@ -176,6 +183,17 @@ def check_listen(locs: list[str]) -> None:
                 raise CliError(f"cannot listen on {loc}: {e.strerror or e}", CANNOT_SERVE) from None
 
 
+def state_dir(args: argparse.Namespace, backend: str) -> Path:
+    """``--state-dir``, or one per backend and namespace under the platform's user state
+    directory (platformdirs), so the sim, the robot and a fleet's gateways never share."""
+    if args.state_dir:
+        return Path(args.state_dir).absolute()
+    import platformdirs
+
+    ns = args.namespace.strip("/").replace("/", "_") or "default"
+    return Path(platformdirs.user_state_dir("robot-gateway")) / backend / ns
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     from backends import BACKENDS
 
@@ -207,6 +225,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
                 state_rate=args.state_rate,
                 scene=args.scene,
                 end_effector=args.end_effector,
+                map_dir=Path(args.map_dir).absolute() if args.map_dir else None,
             )
         except ValueError as e:
             raise CliError(f"rgw sim: {e}", USAGE) from None
@@ -229,7 +248,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             connect=connect,
             config_file=args.zenoh_config,
             output_format=args.encoding,
-            state_dir=Path(args.state_dir) if args.state_dir else None,
+            state_dir=state_dir(args, backend.name),
             read_only=args.read_only,
         )
     except ConfigFileError as e:
@@ -252,7 +271,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         f"robot-gateway: backend {backend.name}, names {names}, listening on "
         f"{', '.join(listen)}"
         + (f", namespace {args.namespace}" if args.namespace else "")
-        + (", read-only" if args.read_only else ""),
+        + (", read-only" if args.read_only else "")
+        + f", state in {gw.state_dir}",
         flush=True,
     )
     try:

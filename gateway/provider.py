@@ -19,6 +19,7 @@ other way, so a hardware backend plugs in beside the simulator unchanged.
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, Protocol, TypeAlias
 
 import msgspec
@@ -53,6 +54,10 @@ class Hub(Protocol):
     def now(self) -> Time:
         """The backend clock."""
 
+    def tap(self, name: str, fn: Callable[[msgspec.Struct], None]) -> None:
+        """Call ``fn(msg)`` with each message published on topic ``name``, in the
+        publisher's thread (keep it short: queue the message and return)."""
+
     def publish_clock(self, t: Time) -> None:
         """Publish simulation time on ``/clock`` (a backend whose ``clock`` is ``"sim"``
         calls it as its time advances; a no-op under a wall clock)."""
@@ -86,9 +91,15 @@ class Provider:
     """
 
     provides: frozenset[str] = frozenset()
+    #: topics outside the catalog that this provider publishes, as (name, qos) pairs
+    extra_topics: tuple[tuple[str, str], ...] = ()
 
     def start(self, hub: Hub) -> None:
         self.hub = hub
+
+    def available(self, name: str) -> bool:
+        """Whether endpoint ``name`` can be used now (``_gateway/info``)."""
+        return True
 
     def stop(self) -> None:
         pass
@@ -129,6 +140,11 @@ class Backend(Provider):
         """The robot's links, joints and frames, when it has them: the gateway then
         publishes ``tf`` and ``tf_static`` and serves the URDF (``gateway/tf.py``)."""
         return None
+
+    def companions(self, state_dir: Path | None) -> list[Provider]:
+        """Providers that come with this robot (the simulator's navigation stack, say),
+        given the gateway's state directory."""
+        return []
 
 
 class NullBackend(Backend):

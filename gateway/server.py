@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +41,7 @@ from schemas.catalog import READ_ONLY_SERVICES, Profile
 from schemas.protocol import SimReply
 
 from .provider import Backend, Provider, Unavailable
-from .supervisor import Supervisor
+from .supervisor import NodeHost, Supervisor
 from .tf import TfPublisher
 from .transport import ActionServer, Format, GoalRejected, Node, PayloadError, ServiceError
 from .transport.config import DEFAULT_ENDPOINT, Mode
@@ -83,11 +83,16 @@ class Gateway:
         self.names: Profile = names
         #: Refuse every command, changing service and goal (for monitoring and demos).
         self.read_only = read_only
+        self.state_dir = state_dir
+        companions = backend.companions(state_dir)
         if providers is None:
+            nodes = next((p for p in companions if isinstance(p, NodeHost)), None)
             providers = [
-                Supervisor(state_file=state_dir / "supervisor.json" if state_dir else None)
+                Supervisor(
+                    state_file=state_dir / "supervisor.json" if state_dir else None, nodes=nodes
+                )
             ]
-        self.providers: list[Provider] = [*providers, backend]
+        self.providers: list[Provider] = [*providers, *companions, backend]
         self.node = node or Node.open(
             mode=mode,
             listen=listen,
@@ -100,6 +105,7 @@ class Gateway:
         )
         self.owner: dict[str, Provider | None] = {}
         self._publishers: dict[str, Any] = {}
+        self._taps: dict[str, list[Callable[[msgspec.Struct], None]]] = {}
         self._served_as: dict[str, str] = {}
         self._closed = threading.Event()
         for e in ENDPOINTS:
@@ -118,6 +124,11 @@ class Gateway:
         pub.put(msg)
         if self._tf is not None:
             self._tf.observe(name, msg)
+        for fn in self._taps.get(name, ()):
+            fn(msg)
+
+    def tap(self, name: str, fn: Callable[[msgspec.Struct], None]) -> None:
+        self._taps.setdefault(name, []).append(fn)
 
     def report(
         self, name: str, code: str, message: str, field: str = "", level: str = "error"
@@ -167,6 +178,10 @@ class Gateway:
                     self._sim_handler(handler),
                     key=key_of(f"_sim/{name}", node.namespace),
                 )
+        for p in self.providers:
+            for name, qos in p.extra_topics:
+                if name not in self._publishers:
+                    self._publishers[name] = node.publisher(name, qos)
         node.queryable(
             gateway_key("info", node.namespace), lambda q, _p, fmt: node.reply(q, self.info(), fmt)
         )
@@ -248,7 +263,7 @@ class Gateway:
                 kind=e.kind,
                 type=e.type,
                 plain_name=e.name,
-                available=self.owner[e.name] is not None,
+                available=self._available(e.name),
             )
             for n, e in served(self.names)
         ]
@@ -262,7 +277,12 @@ class Gateway:
             encoding=f"application/{self.node.output_format}",
             endpoints=eps,
             read_only=self.read_only,
+            state_dir=str(self.state_dir.absolute()) if self.state_dir else "",
         )
+
+    def _available(self, name: str) -> bool:
+        p = self.owner[name]
+        return p is not None and p.available(name)
 
     def publish_clock(self, t: Time) -> None:
         """Called by a simulated backend as simulation time advances."""

@@ -2,19 +2,24 @@
 
 It publishes ``/supervisor/system_status`` (current and start-up mode) once a second and
 on every change, and executes ``/supervisor/change_system_mode`` goals: it stops the
-services of the current mode, starts those of the target (reporting progress 0-100 as
-it goes) and, when ``startup`` is set, stores the target as the start-up mode in its
-state file, written atomically so a crash never leaves half a file. Two goals never
-switch at once: a new goal waits for the running one. A canceled switch ends in the
-mode it started from.
+nodes of the current mode that the target does not run, starts those of the target
+(reporting each real stop and start as progress 0-100 and its status text) and, when
+``startup`` is set, stores the target as the start-up mode in its state file, written
+atomically so a crash never leaves half a file. Two goals never switch at once: a new
+goal waits for the running one. A canceled switch goes back to the mode it started from.
+At start the nodes of the start-up mode are started.
 
-Modes and their services (STANDBY, 99, has none and is where the robot starts when no
-start-up mode is stored):
+Modes and their nodes (ruling 11; the robot's own controller, its base commands and its
+sensors work in every mode):
 
-* 1 AUTONOMOUS: localization, navigation
-* 2 TELEOPERATION: motion streaming
-* 3 MAPPING: mapping
-* 4 ACT: motion, hands
+* 1 AUTONOMOUS: localization_node, navigation, docking
+* 2 TELEOPERATION: localization_node
+* 3 MAPPING: mapping_node
+* 4 ACT: localization_node
+* 99 STANDBY: none (where the robot starts when no start-up mode is stored)
+
+The nodes run in a :class:`NodeHost` (the simulator's navigation stack; a hardware
+backend forwards to the robot's own); nodes no host runs are reported as not available.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ import os
 import tempfile
 import threading
 from pathlib import Path
-from typing import Any, Final
+from typing import Any, Final, Protocol, runtime_checkable
 
 import msgspec
 
@@ -42,14 +47,36 @@ from .provider import GoalHandle, Hub, Provider
 log = logging.getLogger("robot_gateway.supervisor")
 
 STANDBY: Final = 99
-MODE_SERVICES: Final[dict[int, tuple[str, ...]]] = {
+MODE_NODES: Final[dict[int, tuple[str, ...]]] = {
     0: (),
-    1: ("localization", "navigation"),
-    2: ("motion streaming",),
-    3: ("mapping",),
-    4: ("motion", "hands"),
+    1: ("localization_node", "navigation", "docking"),
+    2: ("localization_node",),
+    3: ("mapping_node",),
+    4: ("localization_node",),
     99: (),
 }
+
+
+def modes_running(node: str) -> str:
+    """The modes that run ``node``, in words (for ``unavailable`` replies)."""
+    names = [SYSTEM_MODES[m] for m, nodes in MODE_NODES.items() if node in nodes]
+    return " or ".join(names) if names else "no mode"
+
+
+@runtime_checkable
+class NodeHost(Protocol):
+    """Runs some of the modes' nodes. ``start_node`` / ``stop_node`` return what they
+    did, in words; ``busy`` says why a node cannot stop now (None when it can)."""
+
+    def hosts(self, node: str) -> bool: ...
+
+    def start_node(self, node: str, mode: str) -> str: ...
+
+    def stop_node(self, node: str, mode: str) -> str: ...
+
+    def busy(self, node: str) -> str | None: ...
+
+
 STATUS: Final = "/supervisor/system_status"
 CHANGE: Final = "/supervisor/change_system_mode"
 
@@ -77,13 +104,18 @@ class Supervisor(Provider):
     provides = frozenset({STATUS, CHANGE})
 
     def __init__(
-        self, state_file: Path | None = None, step_s: float = 0.2, period_s: float = 1.0
+        self,
+        state_file: Path | None = None,
+        step_s: float = 0.2,
+        period_s: float = 1.0,
+        nodes: NodeHost | None = None,
     ) -> None:
         if step_s < 0 or period_s <= 0:
             raise ValueError("step_s must be >= 0 and period_s > 0")
         self.state_file = state_file
         self.step_s = step_s
         self.period_s = period_s
+        self.nodes = nodes
         self.startup = self._load_startup()
         self.current = self.startup
         self._switch = threading.Lock()
@@ -115,7 +147,17 @@ class Supervisor(Provider):
         if self._thread is not None:
             self._thread.join(timeout=2)
 
+    def _hosted(self, mode: int) -> list[str]:
+        return [n for n in MODE_NODES.get(mode, ()) if self.nodes and self.nodes.hosts(n)]
+
     def _loop(self) -> None:
+        with self._switch:  # the start-up mode's nodes, before any switch
+            for n in self._hosted(self.current):
+                try:
+                    assert self.nodes is not None
+                    log.info("start-up: %s", self.nodes.start_node(n, SYSTEM_MODES[self.current]))
+                except Exception:
+                    log.exception("starting %s at start-up failed", n)
         while not self._stop.is_set():
             self.hub.publish(STATUS, self.status())
             self._stop.wait(self.period_s)
@@ -124,18 +166,58 @@ class Supervisor(Provider):
         target: int = goal.goal.target_mode.mode
         with self._switch:
             origin = self.current
-            steps = (
-                (
-                    [f"stopping {s}" for s in MODE_SERVICES[origin]]
-                    + [f"starting {s}" for s in MODE_SERVICES[target]]
-                )
-                if origin != target
-                else []
-            )
+            stops = [n for n in self._hosted(origin) if n not in self._hosted(target)]
+            starts = [n for n in self._hosted(target) if n not in self._hosted(origin)]
+            for n in stops:
+                reason = self.nodes.busy(n) if self.nodes else None
+                if reason:
+                    return goal.abort(
+                        ChangeSystemMode_Result(
+                            success=False,
+                            message=f"cannot leave {SYSTEM_MODES[origin]} now: {reason}",
+                        )
+                    )
+            steps = [("stop", n) for n in stops] + [("start", n) for n in starts]
             total = len(steps) + 1
-            for i, text in enumerate(steps):
+            done: list[tuple[str, str]] = []
+            for i, (what, n) in enumerate(steps):
                 goal.publish_feedback(
-                    ChangeSystemMode_Feedback(progress=100.0 * i / total, status=text)
+                    ChangeSystemMode_Feedback(
+                        progress=100.0 * i / total,
+                        status=f"{what}ping {n}" if what == "stop" else f"starting {n}",
+                    )
+                )
+                if goal.wait_cancel(self.step_s):
+                    self._undo(done, SYSTEM_MODES[origin])
+                    return goal.canceled(
+                        ChangeSystemMode_Result(
+                            success=False, message=f"canceled; still in {SYSTEM_MODES[origin]}"
+                        )
+                    )
+                assert self.nodes is not None
+                try:
+                    text = (
+                        self.nodes.stop_node(n, SYSTEM_MODES[target])
+                        if what == "stop"
+                        else self.nodes.start_node(n, SYSTEM_MODES[target])
+                    )
+                except Exception as e:
+                    self._undo(done, SYSTEM_MODES[origin])
+                    return goal.abort(
+                        ChangeSystemMode_Result(
+                            success=False,
+                            message=f"{what} {n} failed ({e}); still in {SYSTEM_MODES[origin]}",
+                        )
+                    )
+                done.append((what, n))
+                goal.publish_feedback(
+                    ChangeSystemMode_Feedback(progress=100.0 * (i + 0.5) / total, status=text)
+                )
+            if not steps and origin != target:  # nothing to stop or start, still a switch
+                goal.publish_feedback(
+                    ChangeSystemMode_Feedback(
+                        progress=50.0, status=f"switching to {SYSTEM_MODES[target]}"
+                    )
                 )
                 if goal.wait_cancel(self.step_s):
                     return goal.canceled(
@@ -147,14 +229,33 @@ class Supervisor(Provider):
             if goal.goal.startup:
                 self.startup = target
                 self._save()
+            missing = [
+                n for n in MODE_NODES.get(target, ()) if not (self.nodes and self.nodes.hosts(n))
+            ]
+            note = f" ({', '.join(missing)} not available on this robot)" if missing else ""
             goal.publish_feedback(
-                ChangeSystemMode_Feedback(progress=100.0, status=f"in {SYSTEM_MODES[target]}")
+                ChangeSystemMode_Feedback(progress=100.0, status=f"in {SYSTEM_MODES[target]}{note}")
             )
         self.hub.publish(STATUS, self.status())
         extra = " (also the start-up mode)" if goal.goal.startup else ""
+        ran = "; ".join(f"{w}ped {n}" if w == "stop" else f"started {n}" for w, n in done)
         return ChangeSystemMode_Result(
-            success=True, message=f"switched to {SYSTEM_MODES[target]}{extra}"
+            success=True,
+            message=f"switched to {SYSTEM_MODES[target]}{extra}" + (f": {ran}" if ran else ""),
         )
+
+    def _undo(self, done: list[tuple[str, str]], mode: str) -> None:
+        """Put back what a canceled or failed switch already did, last first."""
+        assert self.nodes is not None or not done
+        for what, n in reversed(done):
+            try:
+                if self.nodes is not None:
+                    if what == "stop":
+                        self.nodes.start_node(n, mode)
+                    else:
+                        self.nodes.stop_node(n, mode)
+            except Exception:
+                log.exception("undoing %s %s failed", what, n)
 
     def _save(self) -> None:
         if self.state_file is not None:

@@ -122,5 +122,32 @@ class RelativeGoal(PoseStamped):
 
 
 def check_covariance(field: str, cov: list[float]) -> None:
+    """A 6x6 row-major covariance: finite, symmetric and positive semi-definite (checked
+    by a Cholesky factorisation of ``C + eps I``, eps relative to C's scale)."""
     check_length(field, cov, (36,), "a 6x6 covariance")
     check_range(field, cov, -1e9, 1e9)
+    scale = max(max(abs(v) for v in cov), 1e-12)
+    for i in range(6):
+        for j in range(i + 1, 6):
+            a, b = cov[6 * i + j], cov[6 * j + i]
+            if abs(a - b) > 1e-9 * scale:
+                raise CommandError(
+                    f"{field}[{6 * i + j}]",
+                    f"must be symmetric: [{i}][{j}] = {a} but [{j}][{i}] = {b}",
+                    "not_symmetric",
+                )
+    eps = 1e-9 * scale
+    L = [[0.0] * 6 for _ in range(6)]
+    for i in range(6):
+        for j in range(i + 1):
+            s = cov[6 * i + j] + (eps if i == j else 0.0) - sum(L[i][k] * L[j][k] for k in range(j))
+            if i == j:
+                if s <= 0.0:
+                    raise CommandError(
+                        field,
+                        "must be positive semi-definite (it has a negative eigenvalue)",
+                        "not_psd",
+                    )
+                L[i][i] = math.sqrt(s)
+            else:
+                L[i][j] = s / L[j][j]

@@ -77,3 +77,27 @@ def check_pose(field: str, pose: Pose) -> None:
     for axis in ("x", "y", "z"):
         check_finite_scalar(f"{field}.position.{axis}", getattr(p, axis))
     check_unit_quaternion(f"{field}.orientation", q.as_xyzw())
+
+
+@message("geometry_msgs/msg/Transform")
+class Transform(Strict):
+    """A rigid transform: translation (m) and rotation (unit quaternion, x y z w)."""
+
+    translation: Vector3 = msgspec.field(default_factory=Vector3)
+    rotation: Quaternion = msgspec.field(default_factory=Quaternion)
+
+
+@message("geometry_msgs/msg/TransformStamped")
+class TransformStamped(Strict):
+    """The pose of ``child_frame_id`` in ``header.frame_id``."""
+
+    header: Header = msgspec.field(default_factory=Header)
+    child_frame_id: str = ""
+    transform: Transform = msgspec.field(default_factory=Transform)
+
+
+@message("tf2_msgs/msg/TFMessage")
+class TFMessage(Strict):
+    """``/tf``: transforms of the frame tree (the gateway publishes ``map`` -> ``odom``)."""
+
+    transforms: list[TransformStamped] = msgspec.field(default_factory=list)

@@ -10,7 +10,7 @@ import msgspec
 from ._base import CommandError, Lenient, Strict, action, message, quote, service
 from .chassis import check_covariance, check_planar_pose
 from .geometry import Pose, PoseWithCovariance
-from .std import Time
+from .std import Header, Time
 
 MAP_NAME_RE: Final = re.compile(r"[A-Za-z0-9_]+")
 MAP_NAME_MAX: Final = 64
@@ -106,6 +106,16 @@ class MapMetaData(Strict):
     width: int = 0
     height: int = 0
     origin: Pose = msgspec.field(default_factory=Pose)
+
+
+@message("nav_msgs/msg/OccupancyGrid")
+class OccupancyGrid(Strict):
+    """``/map``: the loaded map (or the one being built), row-major from the cell at
+    ``info.origin``, values -1 unknown, 0 free, 100 occupied."""
+
+    header: Header = msgspec.field(default_factory=Header)
+    info: MapMetaData = msgspec.field(default_factory=MapMetaData)
+    data: list[int] = msgspec.field(default_factory=list)
 
 
 class GetMapInfo_Request(Strict):

@@ -13,7 +13,7 @@ from .joints import JOINT_NAMES
 from .std import Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.6"
+CONTRACT_VERSION: Final = "1.7"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -162,6 +162,8 @@ class GatewayInfo(Lenient):
     #: ``rgw sim|serve --read-only``: state, sensors and read-only services answer; every
     #: command, changing service and goal is refused with code ``read_only``.
     read_only: bool = False
+    #: where the gateway keeps what survives a restart (start-up mode, maps); "" if none
+    state_dir: str = ""
 
 
 # --- types of an endpoint ----------------------------------------------------------------

@@ -83,12 +83,14 @@ def prop(robot: Robot, name: str, value: str = "") -> Any:
 
 
 def sim_gateway(state_dir: Any, **backend: Any) -> Iterator[tuple[SimBackend, Robot]]:
-    """A gateway on a SimBackend on a free loopback port, and a client of it."""
+    """A gateway on a SimBackend on a free loopback port, and a client of it (without the
+    navigation stack unless ``navigation=True``: it costs a process and a core's share)."""
     from pathlib import Path
 
     from .conftest import free_port, locator
 
     port = free_port()
+    backend.setdefault("navigation", False)
     b = SimBackend(**backend)
     gw = Gateway(b, listen=[locator(port)], state_dir=Path(state_dir))
     try:

@@ -44,7 +44,7 @@ def test_plain_zenoh(tmp_path: Path) -> None:
 def test_supervisor(gateway_process: GatewayProcess) -> None:
     out = run("supervisor.py", gateway_process.locator, "4")
     assert "current mode: STANDBY" in out
-    assert "starting motion" in out and "result: switched to ACT" in out
+    assert "switching to ACT" in out and "result: switched to ACT" in out
     assert out.strip().endswith("current mode: ACT")
 
 

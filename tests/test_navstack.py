@@ -263,7 +263,7 @@ def test_engine_reports_the_map_to_odom_transform() -> None:
             scan_at(compose(true, (0.01 * (i + 1), 0, 0)), FRAMES[i % 2], 0.05 * (i + 1))
         )
     assert est is not None
-    odom = eng.odom.at(est.stamp)
+    odom = eng.odom.wheel_at(est.stamp)  # map_odom is relative to /feedback/odom's frame
     assert odom is not None
     np.testing.assert_allclose(compose(est.map_odom, odom), est.pose, atol=1e-9)
     assert math.dist(est.pose[:2], compose(true, (0.2, 0, 0))[:2]) < 0.05

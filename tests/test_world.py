@@ -160,9 +160,6 @@ def test_odometry_drifts_within_a_bound(room: tuple[SimBackend, Robot]) -> None:
     error = float(np.linalg.norm(est - truth))
     assert travelled > 1.5
     assert 0.0 < error < 0.03 * travelled  # it is not the truth, and not far from it
-    pose = robot.next("/feedback/chassis_pose")
-    assert pose.header.frame_id == "map"
-    assert pose.pose.position.x == pytest.approx(o1[0], abs=0.02)
 
 
 def test_hand_modes(room: tuple[SimBackend, Robot]) -> None:

@@ -9,3 +9,21 @@ so they live here, beside the sim backend, as providers of section 4's services 
 (:mod:`.particle_filter`), odometry with the gyro (:mod:`.odometry`) and the estimators'
 driver (:mod:`.engine`). See docs/navigation.md.
 """
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from gateway.provider import Provider
+
+
+def providers(map_dir: Path, state_file: Path | None) -> list[Provider]:
+    """The stack (``/feedback/chassis_pose``, ``/map``, ``/tf``; the supervisor's node
+    host) and its three service providers, sharing one state."""
+    from .localization_node import LocalizationNode
+    from .map_manager import MapManager
+    from .mapping_node import MappingNode
+    from .stack import NavStack
+
+    stack = NavStack(map_dir, state_file)
+    return [stack, MapManager(stack), MappingNode(stack), LocalizationNode(stack)]

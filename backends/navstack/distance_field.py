@@ -19,7 +19,9 @@ F64 = NDArray[np.float64]
 
 
 class DistanceField:
-    """``occupied[row, col]`` with row 0 at ``origin``'s y, ``resolution`` m/cell."""
+    """``occupied[row, col]`` with row 0 at ``origin``'s y, ``resolution`` m/cell; with
+    ``surface`` distances are signed, to the occupied cells' faces (where a beam that
+    hits a wall ends), negative inside."""
 
     def __init__(
         self,
@@ -27,6 +29,7 @@ class DistanceField:
         resolution: float,
         origin: tuple[float, float],
         max_distance: float = 1.0,
+        surface: bool = False,
     ) -> None:
         if occupied.ndim != 2:
             raise ValueError(f"occupied must be 2D, got shape {occupied.shape}")
@@ -39,7 +42,12 @@ class DistanceField:
             d = ndimage.distance_transform_edt(~occupied) * self.resolution
         else:
             d = np.full(occupied.shape, max_distance)
-        self.dist = np.minimum(d, max_distance).astype(np.float64)
+        if surface and occupied.any() and not occupied.all():
+            # signed, from the occupied cells' faces: half a cell less outside, negative
+            # inside, so the zero of the interpolated field lies on the face
+            inside = ndimage.distance_transform_edt(occupied) * self.resolution
+            d = np.where(occupied, 0.5 * self.resolution - inside, d - 0.5 * self.resolution)
+        self.dist = np.clip(d, -max_distance, max_distance).astype(np.float64)
         self.h, self.w = self.dist.shape
 
     def lookup(self, pts: F64, gradient: bool = False) -> tuple[F64, F64 | None]:

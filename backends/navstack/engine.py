@@ -59,13 +59,13 @@ class Engine:
         self.filter = ParticleFilter(grid, self.filter_params)
         self.filter.initialize(pose, covariance)
         self.state = "localizing"
-        self._set_estimate(self.odom.pose, self._last_t(), pose, np.asarray(covariance))
+        self._set_estimate(self.odom.last_wheel, self._last_t(), pose, np.asarray(covariance))
 
     def relocalize(self, pose: Pose2, covariance: F64) -> None:
         if self.filter is None:
             raise RuntimeError("localization is not running")
         self.filter.initialize(pose, covariance)
-        self._set_estimate(self.odom.pose, self._last_t(), pose, np.asarray(covariance))
+        self._set_estimate(self.odom.last_wheel, self._last_t(), pose, np.asarray(covariance))
 
     def start_mapping(self, params: SlamParams | None = None) -> None:
         self.filter = None
@@ -100,6 +100,7 @@ class Engine:
 
     def on_scan(self, scan: Scan) -> Estimate | None:
         odom = self.odom.at(scan.stamp)
+        wheel = self.odom.wheel_at(scan.stamp)
         if odom is None or self.state == "idle":
             return None
         t0 = time.perf_counter()
@@ -114,11 +115,17 @@ class Engine:
         else:
             return None
         self.stats.update_s.append(time.perf_counter() - t0)
-        return self._set_estimate(odom, scan.stamp, pose, cov)
+        return self._set_estimate(wheel or odom, scan.stamp, pose, cov)
 
-    def _set_estimate(self, odom: Pose2, t: float, pose: Pose2, cov: F64) -> Estimate:
-        self.estimate = Estimate(t, pose, cov, compose(pose, inverse(odom)))
+    def _set_estimate(self, wheel: Pose2, t: float, pose: Pose2, cov: F64) -> Estimate:
+        """``map_odom`` relates ``map`` to the wheel odometry's frame, the one
+        ``/feedback/odom`` is in (the gyro's heading is the estimators' own)."""
+        self.estimate = Estimate(t, pose, cov, compose(pose, inverse(wheel)))
         return self.estimate
+
+    def update_times(self) -> list[float]:
+        """Seconds per filter or SLAM update so far (for benchmarks)."""
+        return list(self.stats.update_s)
 
     def current_map(self) -> GridMap | None:
         """The map being built (None when not mapping or nothing seen yet)."""

@@ -24,6 +24,11 @@ class FusedOdometry:
         self.pose: Pose2 = (0.0, 0.0, 0.0)
         self._gyro: deque[tuple[float, float]] = deque(maxlen=400)
         self._hist: deque[tuple[float, Pose2]] = deque(maxlen=history)
+        self._wheel_hist: deque[tuple[float, Pose2]] = deque(maxlen=history)
+
+    @property
+    def last_wheel(self) -> Pose2:
+        return self._wheel if self._wheel is not None else (0.0, 0.0, 0.0)
 
     def gyro(self, t: float, wz: float) -> None:
         if math.isfinite(t) and math.isfinite(wz):
@@ -44,6 +49,7 @@ class FusedOdometry:
         if self._wheel is None or t <= self._t:
             if self._wheel is None:
                 self._hist.append((t, self.pose))
+                self._wheel_hist.append((t, pose))
             self._wheel, self._t = pose, max(t, self._t)
             return self.pose
         d = relative(self._wheel, pose)
@@ -51,19 +57,28 @@ class FusedOdometry:
         self.pose = compose(self.pose, (d[0], d[1], d[2] if turn is None else wrap(turn)))
         self._wheel, self._t = pose, t
         self._hist.append((t, self.pose))
+        self._wheel_hist.append((t, pose))
         return self.pose
 
     def at(self, t: float) -> Pose2 | None:
         """The fused pose at ``t``, interpolated; None before the first sample."""
-        if not self._hist:
-            return None
-        times = [h[0] for h in self._hist]
-        i = bisect.bisect_left(times, t)
-        if i <= 0:
-            return self._hist[0][1]
-        if i >= len(times):
-            return self._hist[-1][1]
-        (ta, a), (tb, b) = self._hist[i - 1], self._hist[i]
-        f = (t - ta) / (tb - ta) if tb > ta else 1.0
-        d = relative(a, b)
-        return compose(a, (f * d[0], f * d[1], f * d[2]))
+        return _interpolate(self._hist, t)
+
+    def wheel_at(self, t: float) -> Pose2 | None:
+        """The wheel odometry's pose at ``t``, interpolated."""
+        return _interpolate(self._wheel_hist, t)
+
+
+def _interpolate(hist: deque[tuple[float, Pose2]], t: float) -> Pose2 | None:
+    if not hist:
+        return None
+    times = [h[0] for h in hist]
+    i = bisect.bisect_left(times, t)
+    if i <= 0:
+        return hist[0][1]
+    if i >= len(times):
+        return hist[-1][1]
+    (ta, a), (tb, b) = hist[i - 1], hist[i]
+    f = (t - ta) / (tb - ta) if tb > ta else 1.0
+    d = relative(a, b)
+    return compose(a, (f * d[0], f * d[1], f * d[2]))

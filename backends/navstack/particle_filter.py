@@ -139,7 +139,7 @@ class ParticleFilter:
         c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
         gx = P[:, 0:1] + c * points[None, :, 0] - s * points[None, :, 1]
         gy = P[:, 1:2] + s * points[None, :, 0] + c * points[None, :, 1]
-        d = self.field.nearest(np.stack([gx, gy], -1))
+        d = self.field.lookup(np.stack([gx, gy], -1))[0]
         a = self.p
         ll = np.log(a.z_hit * np.exp(-(d * d) / (2 * a.sigma_hit**2)) + a.z_rand).sum(axis=1)
         logw = np.log(np.maximum(self.weights, 1e-300)) + ll / a.beam_temperature

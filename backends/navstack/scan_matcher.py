@@ -4,7 +4,8 @@ The search (Olson, "Real-time correlative scan matching", ICRA 2009, as Karto an
 slam_toolbox do it) scores every pose of a grid of translations and rotations around the
 guess by ``mean_i exp(-d(T p_i)^2 / 2 sigma^2)`` on the map's distance field, which
 escapes the local minima of the odometry's guess. The best pose is then refined by
-Gauss-Newton on ``E(T) = sum_i rho(d(T p_i))^2`` (a Huber weight rho), with the
+Gauss-Newton on ``E(T) = sum_i rho(d(T p_i))^2`` (a Huber weight rho, zero beyond
+``outlier`` cells: a return from a wall not mapped yet must not pull), with the
 Jacobian ``dd/dT = grad d . [I, R' p_i]``, to sub-cell accuracy (Hector SLAM's step).
 ``small_gicp`` was considered: it registers 3D clouds, and planar scans give it
 degenerate covariances, so the 2D matcher here is the better fit.
@@ -19,6 +20,9 @@ import numpy as np
 
 from .distance_field import F64, DistanceField
 from .se2 import Pose2, transform, wrap
+
+SIGMA_D = 0.02  # m: a return's distance to the map's surface, noise and cells together
+CORRELATION = 10.0  # neighbouring returns are not independent
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,7 @@ class ScanMatcher:
         sigma: float = 0.05,
         points: int = 150,
         iterations: int = 12,
+        outlier: float = 3.0,
     ) -> None:
         for name, v in (
             ("linear_window", linear_window),
@@ -57,6 +62,7 @@ class ScanMatcher:
         self.sigma = sigma
         self.points = points
         self.iterations = iterations
+        self.outlier = outlier  # cells: points farther from the map are ignored
 
     def search(
         self,
@@ -92,8 +98,16 @@ class ScanMatcher:
                 best = (float(s[j]), (guess[0] + dxy[j, 0], guess[1] + dxy[j, 1], th))
         return best[1], best[0]
 
-    def refine(self, field: DistanceField, pts: F64, guess: Pose2) -> Match:
-        """Gauss-Newton from ``guess``, on at most ``2 * points`` of the points."""
+    def refine(
+        self,
+        field: DistanceField,
+        pts: F64,
+        guess: Pose2,
+        prior: tuple[float, float] | None = None,
+    ) -> Match:
+        """Gauss-Newton from ``guess``, on at most ``2 * points`` of the points. With
+        ``prior`` = (sigma_xy m, sigma_theta rad) the guess is also a measurement, so a
+        direction the scan does not constrain (a corridor) stays at the guess."""
         if len(pts) > 2 * self.points:
             pts = pts[np.linspace(0, len(pts) - 1, 2 * self.points).round().astype(np.intp)]
         x = np.array(guess, np.float64)
@@ -109,10 +123,20 @@ class ScanMatcher:
                 c * pts[:, 0] - s * pts[:, 1]
             )
             J = np.stack([g[:, 0], g[:, 1], jt], 1)
-            w = np.where(d <= huber, 1.0, huber / np.maximum(d, 1e-9))
-            w = np.where(d >= field.max_distance * 0.999, 0.0, w)  # beyond the field: no pull
-            H = (J * w[:, None]).T @ J + np.diag([1e-6, 1e-6, 1e-6])
-            b = (J * w[:, None]).T @ d
+            ad = np.abs(d)
+            w = np.where(ad <= huber, 1.0, huber / np.maximum(ad, 1e-9))
+            # far from anything mapped (a wall not seen before): no pull at all
+            w = np.where(ad >= self.outlier * field.resolution, 0.0, w)
+            # residuals of sigma_d, correlated: one point in ``CORRELATION`` counts
+            k = 1.0 / (SIGMA_D**2 * CORRELATION)
+            H = k * (J * w[:, None]).T @ J + np.diag([1e-6, 1e-6, 1e-6])
+            b = k * (J * w[:, None]).T @ d
+            if prior is not None:
+                P = np.diag([prior[0] ** -2, prior[0] ** -2, prior[1] ** -2])
+                dx = x - np.asarray(guess)
+                dx[2] = wrap(float(dx[2]))
+                H = H + P
+                b = b + P @ dx
             step = -np.linalg.solve(H, b)
             step[:2] = np.clip(step[:2], -field.resolution, field.resolution)
             step[2] = float(np.clip(step[2], -0.02, 0.02))
@@ -121,8 +145,8 @@ class ScanMatcher:
                 break
         x[2] = wrap(float(x[2]))
         d, _ = field.lookup(transform((x[0], x[1], x[2]), pts))
-        score = float(np.mean(d < 1.5 * field.resolution)) if len(d) else 0.0
-        return Match((float(x[0]), float(x[1]), float(x[2])), score, H / max(len(pts), 1))
+        score = float(np.mean(np.abs(d) < 1.5 * field.resolution)) if len(d) else 0.0
+        return Match((float(x[0]), float(x[1]), float(x[2])), score, H)
 
     def match(
         self,
@@ -132,12 +156,13 @@ class ScanMatcher:
         linear_window: float | None = None,
         angular_window: float | None = None,
         accept: float = 0.8,
+        prior: tuple[float, float] | None = None,
     ) -> Match:
         """Refine from ``guess``; when that fits badly (score below ``accept``), search
         around ``guess`` first and refine the best pose of the search."""
-        m = self.refine(field, pts, guess)
+        m = self.refine(field, pts, guess, prior)
         if m.score >= accept:
             return m
         coarse, _ = self.search(field, pts, guess, linear_window, angular_window)
-        m2 = self.refine(field, pts, coarse)
+        m2 = self.refine(field, pts, coarse, prior)
         return m2 if m2.score > m.score else m

@@ -41,6 +41,7 @@ class SlamParams:
     loop_cooldown: float = 1.5  # m driven after a closure before the next try
     redraw_threshold: float = 0.01  # m: a closure that moves a keyframe more redraws
     match_min_score: float = 0.4  # below it, trust odometry for this scan
+    odom_prior: tuple[float, float] = (0.03, 0.02)  # m, rad: the odometry's step, trusted so
 
 
 @dataclass
@@ -71,6 +72,7 @@ class Slam:
         self._field: DistanceField | None = None
         self._travel = 0.0
         self._last_loop_travel = -1e9
+        self._frames: set[str] = set()
         self.stats = SlamStats()
         self.version = 0  # counts changes of the grid
 
@@ -79,14 +81,21 @@ class Slam:
         t0 = time.perf_counter()
         if self._odom is None:
             self._odom = odom
+            self._frames.add(scan.frame)
             self._keyframe(scan, None)
             return self.pose
         delta = relative(self._odom, odom)
         self._odom = odom
         self._travel += math.hypot(delta[0], delta[1])
         guess = compose(self.pose, delta)
+        first = scan.frame not in self._frames  # each lidar's first scan: a keyframe as is
+        self._frames.add(scan.frame)
+        if first:
+            self.pose = guess
+            self._keyframe(scan, relative(self.keyframes[-1].pose, guess))
+            return self.pose
         if self._field is not None and len(scan.points) >= 20:
-            m = self.matcher.match(self._field, scan.points, guess)
+            m = self.matcher.match(self._field, scan.points, guess, prior=self.p.odom_prior)
             self.pose = m.pose if m.score >= self.p.match_min_score else guess
         else:
             self.pose = guess

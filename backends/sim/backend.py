@@ -12,6 +12,9 @@ same loop and published from it, all in simulated time.
 
 from __future__ import annotations
 
+import json
+import logging
+from pathlib import Path
 from typing import Any, Literal
 
 import msgspec
@@ -21,10 +24,11 @@ from gateway.control.core import PROVIDES as CORE
 from gateway.control.core import RobotCore
 from gateway.control.kinematics import Kinematics
 from gateway.control.safety import Fault
-from gateway.provider import SimHandler
+from gateway.provider import Provider, SimHandler
 from gateway.robot import HOME, limits_from_description, mjcf
 from gateway.robot.parts import Tool
 from gateway.robot.urdf import FrameTree
+from gateway.supervisor import atomic_write
 from schemas import JOINT_NAMES, CommandError
 from schemas.protocol import SimMotorDropout_Request, SimReply
 
@@ -36,6 +40,8 @@ from .robot import MujocoRobot
 PROVIDES = CORE | PERIPHERY
 #: what moves the base: refused during a protective stop
 BASE_COMMANDS = frozenset({"/control/cmd_vel", "/control/omni_chassis"})
+log = logging.getLogger("robot_gateway.sim")
+AUTONOMOUS = 1
 
 
 def parse_end_effector(spec: str) -> tuple[Tool, Tool]:
@@ -71,6 +77,8 @@ class SimBackend(RobotCore):
         timestep: float = 0.001,
         scene: str = "room",
         end_effector: str = "hands",
+        navigation: bool = True,
+        map_dir: Path | None = None,
     ) -> None:
         if speed < 0:
             raise ValueError(f"speed must be >= 0 (0: as fast as possible), got {speed}")
@@ -79,6 +87,8 @@ class SimBackend(RobotCore):
                 raise ValueError(f"{what} must be in [1, {1 / timestep:g}] Hz, got {rate}")
         self.tools = parse_end_effector(end_effector)
         self.scene = scene
+        self.navigation = navigation
+        self.map_dir = map_dir
         xml = mjcf(world=world.scene(scene), timestep=timestep, floating=True, tools=self.tools)
         home = np.array([HOME[n] for n in JOINT_NAMES])
         self.robot = MujocoRobot(xml, HOME)
@@ -94,6 +104,36 @@ class SimBackend(RobotCore):
             state_rate=state_rate,
             stream_watchdog=stream_watchdog,
         )
+
+    # --- the navigation stack -----------------------------------------------------------
+
+    extra_topics = (("/_sim/ground_truth", "state"),)
+
+    def companions(self, state_dir: Path | None) -> list[Provider]:
+        """The simulated robot's navigation stack, with its maps in ``map_dir`` (default
+        ``state_dir/maps``); none without a state directory. On the first start (no
+        ``navstack.json`` yet) the folder gets the reference map ``room``, loaded, and
+        the start-up mode becomes AUTONOMOUS (ruling 15); a removed ``room`` is never
+        seeded again."""
+        if state_dir is None or not self.navigation:
+            return []
+        from backends.navstack import providers
+        from backends.navstack.map_store import MapStore
+
+        from .reference_map import reference_map, scene_model
+
+        map_dir = self.map_dir or state_dir / "maps"
+        marker = state_dir / "navstack.json"
+        if not marker.exists():
+            store = MapStore(map_dir)
+            if not store.exists("room"):
+                store.save("room", reference_map(scene_model("room")))
+            sup = state_dir / "supervisor.json"
+            if not sup.exists():
+                atomic_write(sup, json.dumps({"startup_mode": AUTONOMOUS}).encode())
+            atomic_write(marker, json.dumps({"map": "room"}).encode())
+            log.info("first start: seeded %s with the reference map 'room'", map_dir)
+        return providers(map_dir, marker)
 
     # --- the periphery in the core's loop ---------------------------------------------
 

@@ -56,14 +56,16 @@ PROVIDES: Final = frozenset(
         "/control/omni_chassis",
         "/feedback/omni_chassis_motors",
         "/feedback/odom",
-        "/feedback/chassis_pose",
         "/imu/chassis/refined",
         "/laser_scan/front",
         "/laser_scan/rear",
     }
 )
 #: Publication periods, in control cycles of 1 ms.
-EVERY: Final = {"tools": 20, "chassis": 20, "pose": 50, "imu": 10, "scan": 100}
+EVERY: Final = {"tools": 20, "chassis": 20, "pose": 20, "imu": 10, "scan": 100}
+#: sim only (docs/wire.md): the true pose of base_footprint in the world, which is the
+#: reference map's ``map`` frame (ruling 15); what tests and benchmarks compare with
+GROUND_TRUTH: Final = "/_sim/ground_truth"
 ODOM_COV: Final = [0.0] * 36
 for _i, _v in ((0, 1e-3), (7, 1e-3), (14, 1e-6), (21, 1e-6), (28, 1e-6), (35, 4e-3)):
     ODOM_COV[_i] = _v
@@ -94,6 +96,14 @@ class Periphery:
             "rear": sensors.Lidar(model, data, "laser_back_link", seed=3),
         }
         self.t = 0.0
+        self._footprint = model.site("base_footprint").id
+        self._d = data
+
+    def true_pose(self) -> tuple[float, float, float]:
+        """(x, y, yaw) of base_footprint in the world."""
+        p = self._d.site_xpos[self._footprint]
+        R = self._d.site_xmat[self._footprint]
+        return float(p[0]), float(p[1]), math.atan2(float(R[3]), float(R[0]))
 
     # --- commands (Zenoh threads) ------------------------------------------------------
 
@@ -133,15 +143,13 @@ class Periphery:
             self._publish_tools(stamp, hub)
         if k % EVERY["chassis"] == 0:
             self._publish_chassis(stamp, hub)
-        if k % EVERY["pose"] == 0:
-            x, y, yaw = self.base.odom
+        if k % EVERY["pose"] == 0:  # sim only: the base's true pose in the world
+            x, y, yaw = self.true_pose()
             hub.publish(
-                "/feedback/chassis_pose",
+                GROUND_TRUTH,
                 PoseStamped(
-                    header=Header(stamp=stamp, frame_id="map"),
-                    pose=Pose(
-                        position=Point(x=float(x), y=float(y)), orientation=_yaw_quat(float(yaw))
-                    ),
+                    header=Header(stamp=stamp, frame_id="world"),
+                    pose=Pose(position=Point(x=x, y=y), orientation=_yaw_quat(yaw)),
                 ),
             )
         if k % EVERY["imu"] == 0:
