@@ -181,7 +181,10 @@ COMMAND_STRATEGIES: dict[type, st.SearchStrategy[Any]] = {
     S.SetPose_Request: st.builds(
         lambda p, c: S.SetPose_Request(pose=S.PoseWithCovariance(pose=p, covariance=c)),
         planar_pose(),
-        st.lists(st.floats(0, 10), min_size=36, max_size=36),
+        # a covariance is symmetric positive semi-definite: variances on the diagonal
+        st.lists(st.floats(0, 10), min_size=6, max_size=6).map(
+            lambda v: [v[i // 6] if i % 7 == 0 else 0.0 for i in range(36)]
+        ),
     ),
     S.ChangeSystemMode_Goal: st.builds(
         lambda m, s: S.ChangeSystemMode_Goal(target_mode=S.SystemMode.of(m), startup=s),

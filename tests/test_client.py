@@ -65,7 +65,7 @@ def test_status_topic_and_mode_switch(robot: Robot) -> None:
     assert res.status == S.STATUS_SUCCEEDED and res.result.success
     assert status.wait(timeout=5, where=lambda s: s.current_mode.mode == 3).startup_mode.mode == 99
     assert wait_until(lambda: fb and fb[-1].progress == 100.0)
-    assert [f.status for f in fb][:1] == ["starting mapping"]
+    assert [f.status for f in fb][:1] == ["switching to MAPPING"]  # no node host: nothing runs
 
 
 def test_bad_input_is_refused_before_sending(robot: Robot) -> None:
