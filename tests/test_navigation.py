@@ -21,7 +21,7 @@ from backends.sim import SimBackend
 from backends.sim.reference_map import reference_map, scene_model
 from gateway.client import Robot, connect
 from gateway.server import Gateway
-from schemas import OccupancyGrid, PoseStamped, TFMessage
+from schemas import GatewayInfo, OccupancyGrid, PoseStamped, TFMessage
 
 from .conftest import free_port, locator
 from .sim_helpers import sim_wait
@@ -39,6 +39,12 @@ LOOP = [
     (0.3, 1.4),
     (0.0, 0.0),
 ]
+
+
+def availability(robot: Robot) -> dict[str, bool]:
+    """What ``_gateway/info`` says is available now (re-queried)."""
+    info = robot.node.query("_gateway/info", GatewayInfo)
+    return {e.plain_name: e.available for e in info.endpoints}
 
 
 def planar(p: Any) -> Pose2:
@@ -142,6 +148,10 @@ def test_first_start_is_localized_on_the_reference_map(nav: tuple[SimBackend, Ro
     assert info.success and info.map_info.resolution == 0.05 and info.map_name == "room"
     assert info.map_path == str(state / "maps" / "room.yaml")
     assert robot.call("/map_manager/get_map_folder").data == str(state / "maps")
+    av = availability(robot)
+    assert av["/localization_node/relocalization"] and av["/map_manager/load_map"]
+    assert av["/feedback/chassis_pose"] and not av["/mapping_node/start_mapping"]
+    assert robot.node.query("_gateway/info", GatewayInfo).state_dir == str(state)
     poses = Poses(robot)
     m = robot.node.subscribe("/map", OccupancyGrid, lambda g: got.append(g))
     got: list[OccupancyGrid] = []
@@ -256,6 +266,11 @@ def test_map_by_driving_then_localize_on_the_new_map(nav: tuple[SimBackend, Robo
     assert result.success, result.message
     assert "stopping localization_node" in fb and "starting mapping_node" in fb
     assert any("started mapping_node" in s for s in fb)
+    av = availability(robot)  # the info follows the mode
+    assert av["/mapping_node/start_mapping"] and not av["/localization_node/relocalization"]
+    assert not av["/feedback/chassis_pose"]  # until mapping starts (ruling 14)
+    with pytest.raises(Exception, match="AUTONOMOUS or TELEOPERATION or ACT"):
+        robot.call("/localization_node/start_localization")
     r = robot.call("/mapping_node/start_mapping")
     assert not r.success and "set_map_name" in r.message
     r = robot.call("/mapping_node/set_map_name", {"map_name": "room"})
