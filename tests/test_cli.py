@@ -71,7 +71,9 @@ def test_action_prints_feedback_and_result(gateway: Gateway, port: int) -> None:
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[0].startswith("goal accepted: ")
-    assert any(line.startswith("feedback: ") and "switching to AUTONOMOUS" in line for line in lines)
+    assert any(
+        line.startswith("feedback: ") and "switching to AUTONOMOUS" in line for line in lines
+    )
     assert any(line.startswith("status: SUCCEEDED") for line in lines)
     assert '"success": true' in out.stdout
     rej = rgw(
