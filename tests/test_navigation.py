@@ -92,9 +92,11 @@ class Poses:
 def drive_to(
     b: SimBackend, robot: Robot, poses: Poses, goal: tuple[float, float], speed: float = 0.4
 ) -> None:
-    """Steer by the ground truth (the test's driver, not the robot's): turn towards the
-    goal, then drive with a heading correction, through /control/cmd_vel."""
+    """Steer by the ground truth (the test's driver, not the robot's) through
+    /control/cmd_vel: slow down to turn towards the goal, commands ramped gently (0.3
+    m/s^2, 1 rad/s^2) so the torso is not shaken."""
     deadline = b.robot.time + 60.0
+    vx = wz = 0.0
     while b.robot.time < deadline:
         x, y, yaw = poses.latest_truth()
         dx, dy = goal[0] - x, goal[1] - y
@@ -102,16 +104,18 @@ def drive_to(
         if dist < 0.1:
             return
         err = wrap(math.atan2(dy, dx) - yaw)
-        wz = max(-0.8, min(0.8, 2.0 * err))
-        vx = 0.0 if abs(err) > 0.3 else min(speed, 0.8 * dist + 0.05)
+        want_v = speed * max(0.0, math.cos(err)) ** 4 * min(1.0, dist / 0.4 + 0.2)
+        want_w = max(-0.6, min(0.6, 1.5 * err))
+        vx += max(-0.015, min(0.015, want_v - vx))
+        wz += max(-0.05, min(0.05, want_w - wz))
         robot.publish("/control/cmd_vel", {"linear": {"x": vx}, "angular": {"z": wz}})
         sim_wait(b, 0.05)
     raise AssertionError(f"did not reach {goal}")
 
 
 def stop(b: SimBackend, robot: Robot) -> None:
-    robot.publish("/control/cmd_vel", {})
-    sim_wait(b, 1.0)
+    robot.publish("/control/cmd_vel", {})  # the base's own ramp brings it to rest
+    sim_wait(b, 1.5)
 
 
 def switch(robot: Robot, mode: int) -> tuple[Any, list[str]]:
