@@ -2,13 +2,14 @@
 
     python bench/navigation.py [--seconds 20]
 
-Three runs of the sim at ``speed=0`` (as fast as it can), the base driving an arc by
-``/control/cmd_vel``: without the navigation stack (the baseline), with localization
-on the reference map ``room``, and with mapping. For each: the control loop proper per
-cycle (read, controller, write, as bench/control.py measures it), median and p99 (goal:
-p99 < 1 ms), and the headless real-time factor (goal: >= 2x with localization); for
-the last two, the estimator's time per scan in its own process (particle filter update,
-SLAM update), median and p95.
+Runs of the sim at ``speed=0`` (as fast as it can), the base turning in place at 0.4
+rad/s by ``/control/cmd_vel`` (so the filter and SLAM update on every scan): without the
+navigation stack (the baseline, before and after), with localization on the reference
+map ``room``, and with mapping. For each: the control loop proper per cycle (read,
+controller, write, as bench/control.py measures it), median and p99 (goal: p99 < 1 ms),
+and the headless real-time factor (goal: >= 2x with localization); with the stack, the
+estimator's time per scan in its own process (particle filter or SLAM update), median
+and p95.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def run(what: str, seconds: float, port: int) -> None:
             b.control_times = []
             wall0, sim0 = time.perf_counter(), b.robot.time
             while time.perf_counter() - wall0 < seconds:
-                robot.publish("/control/cmd_vel", {"linear": {"x": 0.3}, "angular": {"z": 0.25}})
+                robot.publish("/control/cmd_vel", {"angular": {"z": 0.4}})
                 time.sleep(0.05)
             rtf = (b.robot.time - sim0) / (time.perf_counter() - wall0)
             ct = b.control_times

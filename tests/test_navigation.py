@@ -93,8 +93,8 @@ def drive_to(
     b: SimBackend, robot: Robot, poses: Poses, goal: tuple[float, float], speed: float = 0.4
 ) -> None:
     """Steer by the ground truth (the test's driver, not the robot's) through
-    /control/cmd_vel: slow down to turn towards the goal, commands ramped gently (0.3
-    m/s^2, 1 rad/s^2) so the torso is not shaken."""
+    /control/cmd_vel: stop and turn towards the goal, then drive, commands ramped gently
+    (0.3 m/s^2, 1 rad/s^2)."""
     deadline = b.robot.time + 60.0
     vx = wz = 0.0
     while b.robot.time < deadline:
@@ -104,8 +104,12 @@ def drive_to(
         if dist < 0.1:
             return
         err = wrap(math.atan2(dy, dx) - yaw)
-        want_v = speed * max(0.0, math.cos(err)) ** 4 * min(1.0, dist / 0.4 + 0.2)
-        want_w = max(-0.6, min(0.6, 1.5 * err))
+        # turn in place, then drive with small corrections: turning while the modules
+        # re-steer to translate shakes the torso enough to trip the collision check
+        aligned = abs(err) < 0.15
+        want_v = speed * min(1.0, dist / 0.4 + 0.2) if aligned else 0.0
+        lim = 0.3 if vx > 0.05 else 0.6
+        want_w = max(-lim, min(lim, 1.5 * err)) if aligned or vx < 0.02 else 0.0
         vx += max(-0.015, min(0.015, want_v - vx))
         wz += max(-0.05, min(0.05, want_w - wz))
         robot.publish("/control/cmd_vel", {"linear": {"x": vx}, "angular": {"z": wz}})
