@@ -42,7 +42,7 @@ from schemas.protocol import SimReply
 
 from .provider import Backend, Provider, Unavailable
 from .supervisor import NodeHost, Supervisor
-from .tf import TfPublisher
+from .tf import TF, TfPublisher
 from .transport import ActionServer, Format, GoalRejected, Node, PayloadError, ServiceError
 from .transport.config import DEFAULT_ENDPOINT, Mode
 from .transport.keys import gateway_key, key_of
@@ -118,6 +118,9 @@ class Gateway:
     # --- Hub, for providers ---------------------------------------------------------
 
     def publish(self, name: str, msg: msgspec.Struct) -> None:
+        if name == TF and self._tf is not None:
+            self._tf.add(msg)  # one tree: merged into the frame tree's own messages
+            return
         pub = self._publishers.get(name)
         if pub is None:
             raise KeyError(f"{name} is not a topic the robot publishes")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 from typing import Any, Final
 
@@ -37,6 +38,7 @@ from .transport.keys import gateway_key
 log = logging.getLogger("robot_gateway.tf")
 
 TF: Final = "/tf"
+EXTRA_TTL_S: Final = 0.5  # a provider's transform not renewed for this long is dropped
 TF_STATIC: Final = "/tf_static"
 #: topics the frame tree reads (plain names)
 WATCHED: Final = frozenset(
@@ -80,6 +82,8 @@ class TfPublisher:
         self._axes = np.array([j.axis for j in mv], dtype=float)
         self._revolute = np.array([j.kind == "revolute" for j in mv], dtype=float)
         self._enc = msgspec.msgpack.Encoder()
+        self._extra: dict[str, tuple[float, dict[str, Any]]] = {}
+        self._extra_lock = threading.Lock()
         self._pub = node.publisher(TF, "state")
         self._static_pub = node.publisher(TF_STATIC, "state")
         node.queryable(
@@ -94,6 +98,15 @@ class TfPublisher:
         """Called with every message the gateway publishes: keep the ones it needs."""
         if name in WATCHED:
             self._latest[name] = msg
+
+    def add(self, msg: Any) -> None:
+        """Transforms a provider publishes on ``/tf`` (the navigation stack's ``map`` ->
+        ``odom``): merged into the tree's own messages while fresh (``EXTRA_TTL_S``), so a
+        reader gets one message with the whole tree."""
+        now = time.monotonic()
+        with self._extra_lock:
+            for t in msg.transforms:
+                self._extra[t.child_frame_id] = (now, msgspec.to_builtins(t))
 
     # --- the thread ----------------------------------------------------------------------
 
@@ -166,6 +179,13 @@ class TfPublisher:
                     (o.x, o.y, o.z, o.w),
                 )
             )
+        now = time.monotonic()
+        with self._extra_lock:
+            for child, (t, tf) in list(self._extra.items()):
+                if now - t > EXTRA_TTL_S:
+                    del self._extra[child]  # its publisher stopped (localization ended)
+                else:
+                    out.append(tf)
         return {"transforms": out}
 
     def close(self) -> None:

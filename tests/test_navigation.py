@@ -174,7 +174,12 @@ def test_first_start_is_localized_on_the_reference_map(nav: tuple[SimBackend, Ro
     while not got and time.monotonic() < deadline:
         time.sleep(0.05)
     assert got and got[-1].info.width * got[-1].info.height == len(got[-1].data)
-    assert tf and tf[-1].transforms[0].child_frame_id == "odom"
+    # map -> odom rides in the frame tree's own messages on tf
+    assert any(
+        t.header.frame_id == "map" and t.child_frame_id == "odom"
+        for m in tf[-5:]
+        for t in m.transforms
+    )
     for s in (*poses.subs, m, t):
         s.undeclare()
 
