@@ -128,7 +128,15 @@ def test_doctor_and_top_against_the_sim(sim: tuple[str, ...]) -> None:
     assert table.returncode == 0 and "rate /feedback/joint" in table.stdout
     top = rgw("top", "--once", *sim)
     assert top.returncode == 0, top.stderr
-    for text in ("mode AUTONOMOUS", "status ", "LEFT_J1", "RIGHT_J7", "base", "hand left", "events"):
+    for text in (
+        "mode AUTONOMOUS",
+        "status ",
+        "LEFT_J1",
+        "RIGHT_J7",
+        "base",
+        "hand left",
+        "events",
+    ):
         assert text in top.stdout, text
 
 
