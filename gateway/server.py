@@ -160,6 +160,7 @@ class Gateway:
                     on_error=lambda n, err: node.report(
                         n, err.code, err.message, err.field, stamp=self.now()
                     ),
+                    input_limit="command",
                 )
             elif e.kind == "srv":
                 node.serve(served_name, SERVICES[e.type], self._service_handler(e))

@@ -313,3 +313,29 @@ def test_a_clean_shutdown_of_rgw_sim_leaks_nothing(tmp_path: Path) -> None:
         out = gp.stop()
     assert gp.proc.returncode == 0, out[-2000:]
     assert "leaked" not in out, out[-2000:]
+
+
+def test_a_client_still_receives_large_samples(tmp_path: Path) -> None:
+    """The input limits are the gateway's: a client's subscription to camera images
+    (about 1 MB each) is not limited."""
+    from gateway.transport import Node
+    from schemas import Header, Image
+
+    port = free_port()
+    with (
+        Node.open(listen=[locator(port)]) as server,
+        Node.open(mode="client", connect=[locator(port)]) as client,
+    ):
+        got: list[int] = []
+        client.subscribe("/camera/left_eye", Image, lambda m: got.append(len(m.data)))
+        pub = server.publisher("/camera/left_eye", "state")
+        img = Image(
+            header=Header(frame_id="left_eye"),
+            height=480,
+            width=640,
+            encoding="rgb8",
+            step=1920,
+            data=bytes(640 * 480 * 3),
+        )
+        assert wait_until(lambda: (pub.put(img), bool(got))[1], 10, 0.1)
+    assert got[0] == 640 * 480 * 3

@@ -185,23 +185,24 @@ class Node:
         type_: type[T],
         callback: Callable[[T], None],
         on_error: Callable[[str, PayloadError], None] | None = None,
-        input_limit: InputClass = "command",
+        input_limit: InputClass | None = None,
     ) -> zenoh.Subscriber[Any]:
         """Decode every sample on ``name`` as ``type_`` and hand it to ``callback``.
 
-        A sample longer than the ``input_limit`` class allows is refused by its length,
-        before it is copied or decoded. A sample that does not decode (or breaks a
-        command rule) goes to ``on_error`` with the endpoint name; by default it is
-        logged. The callback runs on Zenoh's thread: keep it short.
+        With ``input_limit`` (the gateway's command topics: ``"command"``), a sample
+        longer than that class allows is refused by its length, before it is copied or
+        decoded; a client reading camera images passes none. A sample that does not
+        decode (or breaks a command rule) goes to ``on_error`` with the endpoint name; by
+        default it is logged. The callback runs on Zenoh's thread: keep it short.
         """
         codec = CODEC
-        limit = INPUT_LIMITS[input_limit]
+        limit = INPUT_LIMITS[input_limit] if input_limit is not None else None
+        klass: InputClass = input_limit or "command"
 
         def handler(sample: zenoh.Sample) -> None:
             try:
-                size = len(sample.payload)
-                if size > limit:
-                    raise PayloadError("too_large", too_large(size, input_limit))
+                if limit is not None and (size := len(sample.payload)) > limit:
+                    raise PayloadError("too_large", too_large(size, klass))
                 payload = _bytes(sample.payload)
                 msg = codec.decode(payload, type_, format_of(str(sample.encoding), payload))
             except PayloadError as e:
