@@ -1,5 +1,7 @@
-"""The optional ROS 2 side: interface packages generated from the schemas, generic
-conversion between msgspec Structs and ROS messages, and the rclpy bridge.
+"""The optional ROS 2 side: interface packages generated from the schemas (``idl``),
+built into the environment from the pip wheels (``build``: ``rgw ros2-interfaces
+install``), typed converters between msgspec Structs and ROS messages (``convert``) and
+the rclpy bridge (``bridge``).
 
-Only ``idl`` works without ROS; the rest needs rclpy (``pip install -e ".[ros2]"``).
+``idl`` and ``build`` work without rclpy; the rest needs it (``pip install -e ".[ros2]"``).
 """
