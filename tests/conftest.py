@@ -115,6 +115,18 @@ def wait_until(pred, timeout: float = 5.0, interval: float = 0.01) -> bool:  # t
         time.sleep(interval)
 
 
+#: Seconds for the first test that needs the ROS 2 interface packages: it builds them
+#: (one to three minutes on two cores, longer on a loaded machine); the rest keep the
+#: suite's per-test limit.
+ROS2_BUILD_TIMEOUT = 1200
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    first = next((i for i in items if "ros2_interfaces" in getattr(i, "fixturenames", ())), None)
+    if first is not None:
+        first.add_marker(pytest.mark.timeout(ROS2_BUILD_TIMEOUT))
+
+
 @pytest.fixture(scope="session")
 def ros2_interfaces() -> Path:
     """The robot's ROS 2 interface packages, built into this environment once per run
