@@ -118,6 +118,7 @@ class Reach:
         self._ref: Array | None = None
         self._seen = feed.count
         self.position: Array | None = None
+        self._moved = False
         self.reached = False
         self._done = False
 
@@ -131,8 +132,11 @@ class Reach:
         if self.target is not None and np.all(np.abs(p - self.target) <= self.tol):
             self.reached = self._done = True
         elif self._ref is None or np.max(np.abs(p - self._ref), initial=0.0) > self.tol / 2:
+            self._moved = self._ref is not None
             self._ref, self._ref_t = p, now
-        elif now - self._ref_t > self._settle_s:
+        elif now - self._ref_t > (self._settle_s if self._moved else 4 * self._settle_s):
+            # still: stopped short after moving, or never started (blocked from the start;
+            # a longer wait then, as a loaded machine may be slow to begin)
             self._done = True
 
     def done(self) -> bool:
