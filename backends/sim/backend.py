@@ -24,7 +24,7 @@ from gateway.control.core import PROVIDES as CORE
 from gateway.control.core import RobotCore
 from gateway.control.kinematics import Kinematics
 from gateway.control.safety import Fault
-from gateway.provider import Provider, SimHandler
+from gateway.provider import Hub, Provider, SimHandler
 from gateway.robot import HOME, limits_from_description, mjcf
 from gateway.robot.parts import Tool
 from gateway.robot.urdf import FrameTree
@@ -33,6 +33,7 @@ from schemas import JOINT_NAMES, CommandError
 from schemas.protocol import SimMotorDropout_Request, SimReply
 
 from . import world
+from .cameras import Rig, SimCameras
 from .periphery import PROVIDES as PERIPHERY
 from .periphery import Periphery
 from .robot import MujocoRobot
@@ -79,6 +80,7 @@ class SimBackend(RobotCore):
         end_effector: str = "hands",
         navigation: bool = True,
         map_dir: Path | None = None,
+        cameras: Rig | None = None,
     ) -> None:
         if speed < 0:
             raise ValueError(f"speed must be >= 0 (0: as fast as possible), got {speed}")
@@ -104,6 +106,23 @@ class SimBackend(RobotCore):
             state_rate=state_rate,
             stream_watchdog=stream_watchdog,
         )
+        #: the cameras' renderer process (``cameras``: the rig; None: no cameras)
+        self.cameras = (
+            SimCameras(xml, self.robot.model, cameras, speed) if cameras is not None else None
+        )
+        if self.cameras is not None:
+            self.provides = PROVIDES | self.cameras.provides
+            self.on_cycle(self.cameras.serve)
+
+    def start(self, hub: Hub) -> None:
+        super().start(hub)
+        if self.cameras is not None:
+            self.cameras.start(hub)
+
+    def stop(self) -> None:
+        super().stop()  # the loop first: it feeds the cameras
+        if self.cameras is not None:
+            self.cameras.stop()
 
     # --- the navigation stack -----------------------------------------------------------
 

@@ -103,7 +103,16 @@ def make_config(
 
 def listen_endpoints(conf: zenoh.Config) -> list[str]:
     """Where a session opened with ``conf`` listens (the mode's list when keyed by mode)."""
-    eps = json.loads(conf.get_json("listen/endpoints"))
+    return _endpoints(conf, "listen/endpoints")
+
+
+def connect_endpoints(conf: zenoh.Config) -> list[str]:
+    """Where a session opened with ``conf`` connects (the mode's list when keyed by mode)."""
+    return _endpoints(conf, "connect/endpoints")
+
+
+def _endpoints(conf: zenoh.Config, key: str) -> list[str]:
+    eps = json.loads(conf.get_json(key)) or []
     if isinstance(eps, dict):
         mode = json.loads(conf.get_json("mode")) or "peer"
         eps = eps.get(mode, [])

@@ -25,7 +25,7 @@ import zenoh
 from schemas import ErrorReply, Event, SendGoalResponse, ServiceType, Time
 
 from .codec import CODEC, MIME, Format, PayloadError, format_of
-from .config import Mode, open_session
+from .config import Mode, connect_endpoints, listen_endpoints, make_config
 from .errors import ServiceError, Timeout
 from .keys import check_namespace, gateway_key, key_of
 from .limits import (
@@ -137,6 +137,11 @@ class Node:
         self.scheduler = Scheduler("rgw-timer")
         #: Refusals are logged at most a few times per endpoint and period.
         self.refusals = RefusalLog(log)
+        #: How the session was opened (Node.open): where it listens and connects and its
+        #: configuration file, for processes that join it (the cameras' renderer).
+        self.listen: tuple[str, ...] = ()
+        self.connect: tuple[str, ...] = ()
+        self.config_file: str | None = None
 
     @classmethod
     def open(
@@ -151,10 +156,12 @@ class Node:
         fallback_listen: Sequence[str] = (),
     ) -> Node:
         """A node on a new session; see :func:`make_config` for what wins over what."""
-        session = open_session(
-            mode, listen, connect, config_file, max_message_size, fallback_listen
-        )
-        return cls(session, namespace, output_format)
+        conf = make_config(mode, listen, connect, config_file, max_message_size, fallback_listen)
+        node = cls(zenoh.open(conf), namespace, output_format)
+        node.listen = tuple(listen_endpoints(conf))
+        node.connect = tuple(connect_endpoints(conf))
+        node.config_file = config_file
+        return node
 
     def __enter__(self) -> Node:
         return self

@@ -1,0 +1,72 @@
+"""The renderer process: ``python -m backends.sim.cameras.process`` (started by SimCameras).
+
+It reads its settings (:class:`Settings`, MessagePack) on stdin, builds its own copy of
+the simulation's model with the rig's cameras, opens an offscreen OpenGL context and a
+Zenoh session of its own (client of the gateway, with the gateway's namespace, encoding
+and Zenoh configuration), declares a publisher per camera topic and answers ``ready``
+(or ``error MESSAGE``) on stdout. Then, while a topic of a camera has a subscriber
+(Zenoh's matching status), it renders that camera at its rate in simulated time from
+the state the simulation hands it (:class:`~.feed.StateFeed`), and publishes. While
+nothing subscribes it sleeps. It exits when its stdin closes (the gateway stopped or
+died).
+
+It runs at a lower CPU priority (nice 10) than the gateway, whose 1 kHz loop must never
+wait for a frame.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import threading
+
+import msgspec
+
+from .settings import Settings
+
+log = logging.getLogger("robot_gateway.cameras")
+
+
+def _answer(line: str) -> None:
+    sys.stdout.write(line.replace("\n", " ") + "\n")
+    sys.stdout.flush()
+
+
+def main() -> int:
+    logging.basicConfig(
+        level=logging.INFO, format="%(asctime)s %(levelname)s rgw-cameras: %(message)s"
+    )
+    try:
+        size = int(sys.stdin.buffer.readline())
+        settings = msgspec.msgpack.decode(sys.stdin.buffer.read(size), type=Settings)
+    except Exception as e:
+        _answer(f"error cannot read the renderer's settings: {e}")
+        return 2
+    if settings.nice:
+        os.nice(settings.nice)
+    try:
+        from .publish import CameraServer
+
+        server = CameraServer(settings)
+    except Exception as e:
+        _answer(f"error {e}")
+        return 1
+    stop = threading.Event()
+
+    def watch_stdin() -> None:
+        sys.stdin.buffer.read()  # returns at EOF: the gateway closed the pipe or died
+        stop.set()
+        server.wake()
+
+    threading.Thread(target=watch_stdin, name="stdin-eof", daemon=True).start()
+    _answer("ready")
+    try:
+        server.run(stop)
+    finally:
+        server.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

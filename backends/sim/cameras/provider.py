@@ -1,0 +1,167 @@
+"""The simulated robot's cameras, seen from the gateway: a renderer process and its feed.
+
+:class:`SimCameras` starts ``python -m backends.sim.cameras.process`` with the model's
+MJCF, the rig and the gateway's Zenoh settings, and answers the renderer's requests for
+state from the simulation's loop (:meth:`serve`, a compare per cycle while nobody
+watches). The renderer publishes on Zenoh itself, so no image ever passes through the
+gateway's interpreter, and a render never holds the GIL the 1 kHz loop needs.
+
+The renderer connects as a Zenoh client to where the gateway listens (a wildcard
+address becomes the loopback), with the gateway's configuration file if it has one
+(TLS, credentials), or else to the gateway's own ``connect`` endpoints.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import re
+import subprocess
+import sys
+import threading
+from collections.abc import Sequence
+from typing import Any
+
+import msgspec
+import mujoco
+
+from .feed import StateFeed
+from gateway.robot.cameras import TOPICS, Rig
+from .settings import Session, Settings
+
+log = logging.getLogger("robot_gateway.cameras")
+
+_WILDCARD = re.compile(
+    r"^(?P<proto>[a-z0-9-]+)/(?P<host>0\.0\.0\.0|\[::\]|\[0*:*0*\])(?P<rest>:.*)$"
+)
+_STARTUP_TIMEOUT = 60.0  # s: import, model compile and GL set-up on a busy machine
+
+
+class CamerasUnavailable(RuntimeError):
+    """The renderer could not start (no OpenGL, no reachable session, ...)."""
+
+
+def renderer_endpoints(listen: Sequence[str], connect: Sequence[str]) -> list[str]:
+    """Where the renderer connects: where the gateway listens (a wildcard host is the
+    loopback), else where the gateway itself connects."""
+    out = []
+    for ep in listen:
+        m = _WILDCARD.match(ep)
+        ep = f"{m['proto']}/127.0.0.1{m['rest']}" if m else ep
+        if re.search(r":0($|[?#])", ep):
+            raise CamerasUnavailable(
+                f"the gateway listens on {ep} (any port): the cameras' renderer cannot "
+                "find it; listen on a fixed port (--listen tcp/127.0.0.1:7447)"
+            )
+        out.append(ep)
+    if not out:
+        out = list(connect)
+    if not out:
+        raise CamerasUnavailable("the gateway neither listens nor connects: nowhere to publish")
+    return out
+
+
+class SimCameras:
+    """The renderer process for ``rig``, rendering the model described by ``xml``."""
+
+    provides = TOPICS
+
+    def __init__(
+        self, xml: str, model: mujoco.MjModel, rig: Rig | None = None, speed: float = 1.0
+    ) -> None:
+        self.rig = rig or Rig()
+        self.xml = xml
+        self.speed = speed
+        self.feed = StateFeed.create(model)
+        self._nq, self._nmocap = model.nq, model.nmocap
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.ready = threading.Event()
+        self.error: str | None = None
+        self._stopping = False
+        self._hub: Any = None
+
+    def serve(self, robot: Any) -> None:
+        """The loop's hook: hand the renderer the state if it asked."""
+        self.feed.serve(robot.data)
+
+    def start(self, hub: Any) -> None:
+        """Start the renderer with the gateway's Zenoh settings (``hub.node``)."""
+        self._hub = hub
+        node = hub.node
+        session = Session(
+            connect=renderer_endpoints(node.listen, node.connect),
+            config_file=node.config_file,
+            namespace=node.namespace,
+            output_format=node.output_format,
+        )
+        settings = Settings(
+            xml=self.xml,
+            rig=self.rig,
+            shm=self.feed.name,
+            nq=self._nq,
+            nmocap=self._nmocap,
+            session=session,
+            speed=self.speed,
+        )
+        env = {**os.environ}
+        env.setdefault("MUJOCO_GL", "egl")
+        if env["MUJOCO_GL"] in ("egl", "osmesa"):
+            env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "backends.sim.cameras.process"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            env=env,
+        )
+        blob = msgspec.msgpack.encode(settings)
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(b"%d\n" % len(blob) + blob)
+        self.proc.stdin.flush()
+        threading.Thread(target=self._watch, name="cameras-watch", daemon=True).start()
+
+    def _watch(self) -> None:
+        proc = self.proc
+        assert proc is not None and proc.stdout is not None
+        line = proc.stdout.readline().decode("utf-8", "replace").strip()
+        if line == "ready":
+            log.info("cameras: renderer ready (pid %d)", proc.pid)
+            self.ready.set()
+        else:
+            self.error = line.removeprefix("error ").strip() or "the renderer exited at start"
+            self._fail(self.error)
+            return
+        rc = proc.wait()
+        if not self._stopping:
+            self.error = f"the renderer exited unexpectedly (code {rc})"
+            self._fail(self.error)
+
+    def _fail(self, message: str) -> None:
+        log.error("cameras unavailable: %s", message)
+        self.ready.set()
+        hub = self._hub
+        if hub is not None:
+            with contextlib.suppress(Exception):  # the gateway is closing
+                hub.report("/camera/left_eye", "unavailable", f"cameras: {message}")
+
+    def wait_ready(self, timeout: float = _STARTUP_TIMEOUT) -> None:
+        """Block until the renderer is up; raise CamerasUnavailable with its reason."""
+        if not self.ready.wait(timeout):
+            raise CamerasUnavailable(f"the renderer did not start within {timeout:g} s")
+        if self.error is not None:
+            raise CamerasUnavailable(self.error)
+
+    def stop(self) -> None:
+        self._stopping = True
+        proc = self.proc
+        if proc is not None:
+            try:
+                if proc.stdin is not None:
+                    proc.stdin.close()  # the renderer exits at EOF
+                proc.wait(timeout=5)
+            except (subprocess.TimeoutExpired, OSError):
+                proc.kill()
+                proc.wait(timeout=5)
+            if proc.stdout is not None:
+                proc.stdout.close()
+        self.feed.close()

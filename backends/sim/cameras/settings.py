@@ -1,0 +1,36 @@
+"""What the gateway tells its renderer process (MessagePack on the process's stdin)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgspec
+
+from gateway.transport.config import make_config
+
+from gateway.robot.cameras import Rig
+
+
+class Session(msgspec.Struct, frozen=True):
+    """How the renderer joins the gateway's Zenoh network."""
+
+    connect: list[str]
+    config_file: str | None = None
+    namespace: str = ""
+    output_format: str = "msgpack"
+
+
+class Settings(msgspec.Struct, frozen=True):
+    xml: str
+    rig: Rig
+    shm: str
+    nq: int
+    nmocap: int
+    session: Session
+    speed: float = 1.0
+    nice: int = 10
+
+
+def zenoh_config(session: Session) -> Any:
+    """A client session to the gateway, with the gateway's configuration file if any."""
+    return make_config("client", connect=session.connect, config_file=session.config_file)
