@@ -89,6 +89,7 @@ def catalog_rows() -> list[dict[str, Any]]:
                     "since": e.since,
                     "summary": e.summary,
                     "aliases": list(e.aliases) if n == e.name else [],
+                    "extra": e.extra,
                 }
             )
     return rows
@@ -105,7 +106,11 @@ def cmd_list(args: argparse.Namespace) -> int:
     for r in rows:
         print(f"{r['name']:<{w}}  {r['kind']:<4}  {r['type']:<{wt}}  {r['since']}")
     twins = sum(1 for r in rows if r["twin_of"])
-    print(f"\n{len(rows)} names ({len(rows) - twins} endpoints and {twins} simulation twins)")
+    extra = sum(1 for r in rows if r["extra"])
+    print(
+        f"\n{len(rows)} names ({len(rows) - twins} endpoints and {twins} simulation twins; "
+        f"{extra} of them sim extras, not in the document)"
+    )
     return OK
 
 
@@ -120,6 +125,8 @@ def all_types() -> dict[str, type[msgspec.Struct]]:
     for e in ENDPOINTS:
         if e.command:
             out[f"robot_gateway/command/{e.command}"] = STRUCTS[e.command]
+        if e.json:  # what a std_msgs/String topic carries in ``data``
+            out[f"robot_gateway/json/{e.json}"] = STRUCTS[e.json]
     return out
 
 

@@ -31,6 +31,7 @@ SIM_EXAMPLES = f"""
 rgw sim                         # the simulated robot on {DEFAULT_ENDPOINT}
 rgw sim --speed 5 --names plain     # five times real time, the robot's own names
 rgw sim --scene grasp --listen 127.0.0.1:7450   # a box by the right hand, another port
+rgw sim --camera eyes=1280x720@30 --camera orbbec_front=@5   # camera sizes and rates
 """
 BRIDGE_EXAMPLES = """
 rgw ros2-bridge                 # the gateway on 127.0.0.1:7447, in ROS 2
@@ -142,6 +143,20 @@ def register(sub: Subparsers) -> None:
         action="store_true",
         help="open MuJoCo's viewer on the simulation (needs a display; off by default)",
     )
+    sim.add_argument(
+        "--camera",
+        action="append",
+        default=[],
+        metavar="NAME=WxH@HZ",
+        help="a camera's size and rate (default 640x480@15); NAME is left_eye, right_eye, "
+        "eyes, orbbec_front, orbbec_rear, camera_l, camera_r or all; resize=WxH sets the "
+        "*_resize topics (default half the eyes'); repeat for several",
+    )
+    sim.add_argument(
+        "--no-cameras",
+        action="store_true",
+        help="no camera topics and no renderer process",
+    )
     sim.set_defaults(func=cmd_serve)
 
     rb = command(
@@ -217,8 +232,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
             )
     if args.command == "sim":
         from backends.sim import SimBackend
+        from gateway.robot.cameras import parse_overrides
 
         try:
+            rig = None if args.no_cameras else parse_overrides(args.camera)
             backend: Any = SimBackend(
                 speed=args.speed,
                 joint_rate=args.joint_rate,
@@ -226,6 +243,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
                 scene=args.scene,
                 end_effector=args.end_effector,
                 map_dir=Path(args.map_dir).absolute() if args.map_dir else None,
+                cameras=rig,
             )
         except ValueError as e:
             raise CliError(f"rgw sim: {e}", USAGE) from None

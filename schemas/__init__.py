@@ -15,10 +15,12 @@ from ._base import GatewayError as GatewayError
 from ._base import Lenient as Lenient
 from ._base import ServiceType as ServiceType
 from ._base import Strict as Strict
+from .cameras import *
 from .catalog import BY_NAME as BY_NAME
 from .catalog import ENDPOINTS as ENDPOINTS
 from .catalog import Endpoint as Endpoint
 from .catalog import all_names as all_names
+from .catalog import extras as extras
 from .catalog import served as served
 from .chassis import *
 from .geometry import *

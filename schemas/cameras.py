@@ -20,40 +20,38 @@ x_right = R x_left + T (metres), ``baseline`` = |T|.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
-
 import msgspec
 
 from ._base import Lenient, struct
 
 __all__ = ["EyeCalibration", "StereoCalibration", "StereoExtrinsics"]
 
-Pixels = Annotated[float, msgspec.Meta(ge=0)]
-
 
 @struct
 class EyeCalibration(Lenient):
     """One eye's pinhole intrinsics (pixels) and distortion, for images of this size."""
 
-    width: Annotated[int, msgspec.Meta(gt=0)]
-    height: Annotated[int, msgspec.Meta(gt=0)]
-    fx: Annotated[float, msgspec.Meta(gt=0)]
-    fy: Annotated[float, msgspec.Meta(gt=0)]
-    cx: Pixels
-    cy: Pixels
-    distortion_model: Literal["plumb_bob"] = "plumb_bob"
-    d: Annotated[list[float], msgspec.Meta(min_length=5, max_length=5)] = msgspec.field(
-        default_factory=lambda: [0.0] * 5
-    )
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    distortion_model: str = "plumb_bob"
+    #: k1, k2, p1, p2, k3
+    d: list[float] = msgspec.field(default_factory=lambda: [0.0] * 5)
 
 
 @struct
 class StereoExtrinsics(Lenient):
     """The right eye's pose from the left: x_right = R x_left + T (R row-major, T in m)."""
 
-    R: Annotated[list[float], msgspec.Meta(min_length=9, max_length=9)]
-    T: Annotated[list[float], msgspec.Meta(min_length=3, max_length=3)]
-    baseline: Annotated[float, msgspec.Meta(gt=0)]
+    #: 3x3, row-major
+    R: list[float]
+    #: metres
+    T: list[float]
+    #: metres, |T|
+    baseline: float
 
 
 @struct

@@ -6,6 +6,10 @@ The gateway, the ROS 2 bridge, the ``rgw`` tool and ``docs/interface.md`` all de
 a service, ``act`` an action. ``twin`` is the simulation name (sections 1-3 only).
 ``qos`` picks the transport class: ``command``, ``state``, ``sensor`` or ``image``.
 ``command`` names the Struct that checks a command topic whose ROS type is a standard one.
+``json`` names the Struct a std_msgs/String topic carries as JSON in ``data``.
+``extra`` marks an endpoint that is not in the document: the simulator serves it because
+the real sensor's driver does (the wrist cameras' camera_info, as RealSense drivers
+publish); ``all_names()`` is the document's names only.
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ class Endpoint(msgspec.Struct, frozen=True, kw_only=True):
     command: str = ""
     frame_id: str = ""
     aliases: tuple[str, ...] = ()
+    json: str = ""
+    extra: bool = False
 
     def served_name(self, profile: Profile) -> str:
         """The name served under a names profile (ruling 9)."""
@@ -401,8 +407,9 @@ ENDPOINTS: Final[tuple[Endpoint, ...]] = (
         "std_msgs/msg/String",
         S,
         "0.3",
-        "Stereo calibration as JSON",
+        "Stereo calibration as JSON (ruling 19)",
         qos="sensor",
+        json="StereoCalibration",
     ),
     *(
         entry
@@ -463,6 +470,18 @@ ENDPOINTS: Final[tuple[Endpoint, ...]] = (
                 f"Wrist camera, {side}, depth",
                 qos="image",
                 frame_id=f"{cam}_depth_optical_frame",
+            ),
+            _e(
+                f"/{cam}/color/camera_info",
+                "pub",
+                "sensor_msgs/msg/CameraInfo",
+                S,
+                "0.3.0",
+                f"Wrist camera, {side}, intrinsics of colour and depth (sim extra, as "
+                "RealSense drivers publish; not in the document)",
+                qos="sensor",
+                frame_id=f"{cam}_color_optical_frame",
+                extra=True,
             ),
         )
     ),
@@ -540,4 +559,9 @@ def served(profile: Profile) -> tuple[tuple[str, Endpoint], ...]:
 
 def all_names() -> tuple[str, ...]:
     """The 71 names of the document: every plain name and every twin."""
-    return tuple(n for e in ENDPOINTS for n in e.names())
+    return tuple(n for e in ENDPOINTS if not e.extra for n in e.names())
+
+
+def extras() -> tuple[Endpoint, ...]:
+    """The endpoints served beyond the document (sim extras)."""
+    return tuple(e for e in ENDPOINTS if e.extra)

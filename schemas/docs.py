@@ -10,7 +10,9 @@ import sys
 import msgspec
 
 from ._base import ACTIONS, MESSAGES, SERVICES, STRUCTS
-from .catalog import ENDPOINTS
+from .catalog import ENDPOINTS, all_names
+
+DOCUMENT = tuple(e for e in ENDPOINTS if not e.extra)
 
 KIND = {
     "pub": "topic, robot publishes",
@@ -32,8 +34,10 @@ def render() -> str:
         "# Interface reference",
         "",
         "Generated from `schemas/catalog.py` by `python -m schemas.docs`; do not edit by hand.",
-        f"{len(ENDPOINTS)} endpoints and {sum(1 for e in ENDPOINTS if e.twin)} simulation twins",
-        "(71 names). Keys on Zenoh drop the leading slash and take the namespace as prefix",
+        f"{len(DOCUMENT)} endpoints and {sum(1 for e in DOCUMENT if e.twin)} simulation twins",
+        f"({len(all_names())} names), and {len(ENDPOINTS) - len(DOCUMENT)} sim extras that the "
+        "document does not list (marked *extra*).",
+        "Keys on Zenoh drop the leading slash and take the namespace as prefix",
         "(WIRE.md). A simulated robot serves the twin names by default (`--names sim`), the",
         "plain names with `--names plain`.",
         "",
@@ -50,6 +54,8 @@ def render() -> str:
             ]
         twin = f"`{e.twin}`" if e.twin else "-"
         alias = f" (alias `{', '.join(e.aliases)}`)" if e.aliases else ""
+        alias += " *extra*" if e.extra else ""
+        alias += f" (JSON: `{e.json}`)" if e.json else ""
         out.append(
             f"| `{e.name}`{alias} | {twin} | {e.kind} | `{e.type}` | {e.since} | {e.summary} |"
         )

@@ -16,12 +16,18 @@ SPEC = ROOT.parent / "shared" / "spec" / "interface-v0.4.0.zh.txt"
 
 
 def test_counts() -> None:
-    assert len(S.ENDPOINTS) == 57
+    document = [e for e in S.ENDPOINTS if not e.extra]
+    assert len(document) == 57
     assert len(S.all_names()) == 71
     assert len({n for n in S.all_names()}) == 71
-    assert sum(1 for e in S.ENDPOINTS if e.twin) == 14
-    kinds = {k: sum(1 for e in S.ENDPOINTS if e.kind == k) for k in ("pub", "sub", "srv", "act")}
+    assert sum(1 for e in document if e.twin) == 14
+    kinds = {k: sum(1 for e in document if e.kind == k) for k in ("pub", "sub", "srv", "act")}
     assert kinds == {"pub": 29, "sub": 10, "srv": 15, "act": 3}
+    # sim extras: the wrist cameras' camera_info, as RealSense drivers publish
+    assert {e.name for e in S.extras()} == {
+        "/camera_l/color/camera_info",
+        "/camera_r/color/camera_info",
+    }
 
 
 def test_every_endpoint_has_its_types() -> None:
@@ -90,8 +96,10 @@ def test_rgw_list_json_lists_all_71_names() -> None:
         text=True,
     ).stdout
     rows = json.loads(out)
-    assert len(rows) == 71
-    assert {r["name"] for r in rows} == set(S.all_names())
+    document = [r for r in rows if not r["extra"]]
+    assert len(document) == 71
+    assert {r["name"] for r in document} == set(S.all_names())
+    assert {r["name"] for r in rows if r["extra"]} == {e.name for e in S.extras()}
     row = next(r for r in rows if r["name"] == "/control/move_robot_sim")
     assert row["kind"] == "act" and row["type"] == "robot_interfaces/action/MoveRobot"
     assert row["twin_of"] == "/control/move_robot"

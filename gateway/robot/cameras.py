@@ -205,17 +205,19 @@ def rpy_matrix(rpy: Iterable[float]) -> np.ndarray:
 #: (right), y_opt = -z_link (down).
 LINK_TO_OPTICAL: Final = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 #: MuJoCo's camera frame in the optical frame: x right, y up, looking along -z.
-OPTICAL_TO_MUJOCO: Final = np.diag([1.0, -1.0, -1.0])
+OPTICAL_TO_MUJOCO: Final[np.ndarray] = np.diag([1.0, -1.0, -1.0])
 
 
 def optical_rotation(spec: CameraSpec) -> np.ndarray:
     """The optical frame's axes (columns) in the parent body: R_parent_link @ R_link_opt."""
-    return rpy_matrix(spec.rpy) @ LINK_TO_OPTICAL
+    out: np.ndarray = rpy_matrix(spec.rpy) @ LINK_TO_OPTICAL
+    return out
 
 
 def mujoco_rotation(spec: CameraSpec) -> np.ndarray:
     """The MuJoCo camera frame's axes (columns) in the parent body."""
-    return optical_rotation(spec) @ OPTICAL_TO_MUJOCO
+    out: np.ndarray = optical_rotation(spec) @ OPTICAL_TO_MUJOCO
+    return out
 
 
 def quat_wxyz(rot: np.ndarray) -> tuple[float, float, float, float]:
@@ -226,6 +228,21 @@ def quat_wxyz(rot: np.ndarray) -> tuple[float, float, float, float]:
     if q[0] < 0:
         q = -q
     return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+
+
+def _v(xs: Iterable[float]) -> str:
+    return " ".join(f"{float(x):.9g}" for x in xs)
+
+
+def camera_pose(spec: CameraSpec) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """The MuJoCo camera's position and orientation (w, x, y, z) in its parent body."""
+    return np.array(spec.pos, dtype=float), quat_wxyz(mujoco_rotation(spec))
+
+
+def camera_mjcf(spec: CameraSpec) -> str:
+    """``<camera>`` for the parent body's MJCF."""
+    pos, quat = camera_pose(spec)
+    return f'<camera name="{spec.name}" pos="{_v(pos)}" quat="{_v(quat)}" fovy="{spec.fovy:.9g}"/>'
 
 
 # --- start-up settings ------------------------------------------------------------------
@@ -259,6 +276,11 @@ class Rig:
         if not (4 <= w <= left.width and 4 <= h <= left.height):
             raise CameraConfigError(
                 f"resize: size must be 4 px up to the eyes' {left.width}x{left.height}, got {w}x{h}"
+            )
+        if abs(w * left.height - h * left.width) > 0.01 * h * left.width:
+            raise CameraConfigError(
+                f"resize: {w}x{h} must keep the eyes' aspect ratio ({left.width}x{left.height}): "
+                "a downscaled image, not a crop"
             )
 
     @property

@@ -312,7 +312,6 @@ LINKS: Final[tuple[Link, ...]] = (
         10.0,
         armature=0.02,
         geoms=(((0, -0.05, 0.07), (0, 0.05, 0.07), 0.08),),
-        sites=(("left_eye", (0.09, 0.035, 0.08)), ("right_eye", (0.09, -0.035, 0.08))),
     ),
     *_arm("left"),
     *_arm("right"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 from schemas import JOINT_NAMES
 
 from . import parts
+from .cameras import RIG, camera_mjcf
 from .description import BY_JOINT, LINKS, DescriptionError, Link
 from .parts import Tool
 
@@ -61,6 +62,9 @@ def robot_xml(
         for side, tool in zip(("left", "right"), tools, strict=True)
     }
     pad = "  " * indent
+    if not rigid:  # the cameras (gateway.robot.cameras), on their parent bodies
+        for cam in RIG:
+            extras[cam.parent] = f"{extras.get(cam.parent, '')}\n{pad}  {camera_mjcf(cam)}"
     out = [
         f'{pad}<body name="base" pos="0 0 0">',
         *([f'{pad}  <freejoint name="base"/>'] if floating else []),
@@ -74,6 +78,8 @@ def robot_xml(
     ]
     if floating:
         out.append(parts.base_modules())
+    if "base" in extras:
+        out.append(extras["base"])
     for child in children["base"]:
         out += _body_xml(child, children, indent + 1, extras)
     out.append(f"{pad}</body>")

@@ -6,8 +6,9 @@ a renderer process of their own, and :class:`SimCameras` starts that process and
 it the simulation's state.
 """
 
-from .provider import CamerasUnavailable, SimCameras
 from gateway.robot.cameras import RIG, TOPICS, CameraConfigError, CameraSpec, Rig, parse_overrides
+
+from .provider import CamerasUnavailable, SimCameras
 
 __all__ = [
     "RIG",

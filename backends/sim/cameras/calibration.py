@@ -21,10 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gateway.robot.cameras import CameraSpec, Rig, optical_rotation
 from schemas import CameraInfo, Header, Time
 from schemas.cameras import EyeCalibration, StereoCalibration, StereoExtrinsics
-
-from gateway.robot.cameras import CameraSpec, Rig, optical_rotation
 
 
 @dataclass(frozen=True)

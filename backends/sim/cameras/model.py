@@ -4,9 +4,9 @@ Each camera of the rig is a MuJoCo ``<camera>`` on its parent body, its frame Mu
 (x right, y up, looking along -z), its ``fovy`` the rig's. :func:`sensor_model` compiles
 the simulation's MJCF with every rig camera it lacks added to its parent body, and with
 the settings that sensor images need: no multisampling (4x MSAA made software
-rendering four times slower for edges nobody asked for), an offscreen buffer as large
-as the largest camera, and clipping planes in metres that keep the nearest depth (0.01
-m) and the farthest wall in view.
+rendering four times slower for edges nobody asked for), a coarser grid on planes, an
+offscreen buffer as large as the largest camera, and clipping planes in metres that
+keep the nearest depth (0.01 m) and the farthest wall in view.
 """
 
 from __future__ import annotations
@@ -16,25 +16,11 @@ from typing import Final
 import mujoco
 import numpy as np
 
-from gateway.robot.cameras import CameraSpec, Rig, mujoco_rotation, quat_wxyz
+from gateway.robot.cameras import Rig, camera_pose
 
 ZNEAR: Final = 0.01  # m: nearer than any depth sensor's minimum range
 ZFAR: Final = 100.0  # m: beyond the farthest wall
-
-
-def _v(xs: object) -> str:
-    return " ".join(f"{float(x):.9g}" for x in xs)  # type: ignore[attr-defined]
-
-
-def camera_pose(spec: CameraSpec) -> tuple[np.ndarray, tuple[float, float, float, float]]:
-    """The MuJoCo camera's position and orientation (w, x, y, z) in its parent body."""
-    return np.array(spec.pos, dtype=float), quat_wxyz(mujoco_rotation(spec))
-
-
-def camera_mjcf(spec: CameraSpec) -> str:
-    """``<camera>`` for the parent body's MJCF."""
-    pos, quat = camera_pose(spec)
-    return f'<camera name="{spec.name}" pos="{_v(pos)}" quat="{_v(quat)}" fovy="{spec.fovy:.9g}"/>'
+PLANE_GRID: Final = 1.0  # m between the grid lines MuJoCo draws a plane with
 
 
 def add_cameras(spec: mujoco.MjSpec, rig: Rig) -> None:
@@ -70,6 +56,10 @@ def configure(model: mujoco.MjModel, rig: Rig) -> None:
                 f"{cam.fovy}"
             )
     model.vis.quality.offsamples = 0
+    # MuJoCo draws a plane as a grid of quads, lit per vertex; the floor's 0.1 m grid is
+    # 40 000 quads that cost software rendering 20 ms a frame, a 1 m grid 1 600
+    planes = model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
+    model.geom_size[planes, 2] = np.maximum(model.geom_size[planes, 2], PLANE_GRID)
     model.vis.global_.offwidth = max(c.width for c in rig.cameras)
     model.vis.global_.offheight = max(c.height for c in rig.cameras)
     extent = float(model.stat.extent)

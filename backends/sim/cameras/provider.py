@@ -26,8 +26,9 @@ from typing import Any
 import msgspec
 import mujoco
 
-from .feed import StateFeed
 from gateway.robot.cameras import TOPICS, Rig
+
+from .feed import StateFeed
 from .settings import Session, Settings
 
 log = logging.getLogger("robot_gateway.cameras")
@@ -137,7 +138,7 @@ class SimCameras:
             self._fail(self.error)
 
     def _fail(self, message: str) -> None:
-        log.error("cameras unavailable: %s", message)
+        log.error("cameras unavailable: %s (rgw sim --no-cameras runs without them)", message)
         self.ready.set()
         hub = self._hub
         if hub is not None:

@@ -24,6 +24,7 @@ import numpy as np
 import simplejpeg
 import zenoh
 
+from gateway.robot.cameras import CameraSpec
 from gateway.transport.codec import CODEC, Format
 from gateway.transport.keys import key_of
 from gateway.transport.node import QOS, encoding_of
@@ -33,7 +34,6 @@ from .calibration import Intrinsics, camera_info, stereo_calibration
 from .feed import StateFeed
 from .model import sensor_model
 from .render import Renderer, depth_mm, downscale
-from gateway.robot.cameras import CameraSpec
 from .settings import Settings, zenoh_config
 
 log = logging.getLogger("robot_gateway.cameras")

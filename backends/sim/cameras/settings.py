@@ -6,9 +6,8 @@ from typing import Any
 
 import msgspec
 
-from gateway.transport.config import make_config
-
 from gateway.robot.cameras import Rig
+from gateway.transport.config import make_config
 
 
 class Session(msgspec.Struct, frozen=True):

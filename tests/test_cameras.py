@@ -1,0 +1,332 @@
+"""The cameras: calibration against MuJoCo's own rendering, and the 18 topics on Zenoh.
+
+Rendering is real (MuJoCo, offscreen OpenGL through EGL, Mesa's software rasteriser
+here), in this process for the calibration tests and in the renderer process the
+gateway starts for the topic tests. Sizes and rates are small so the suite stays cheap.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import msgspec
+import mujoco
+import numpy as np
+import pytest
+import simplejpeg
+
+from backends.sim import SimBackend, world
+from backends.sim.cameras.calibration import Intrinsics, stereo_calibration
+from backends.sim.cameras.model import sensor_model
+from backends.sim.cameras.render import Renderer
+from gateway.robot import HOME, mjcf
+from gateway.robot.cameras import (
+    RIG,
+    TOPICS,
+    CameraConfigError,
+    CameraSpec,
+    Rig,
+    optical_rotation,
+    parse_overrides,
+)
+from gateway.server import Gateway
+from gateway.transport import CODEC, open_session
+from schemas import JOINT_NAMES, CameraInfo, CompressedImage, Image, String, extras
+from schemas.cameras import StereoCalibration
+
+from .conftest import ROOT, free_port, locator, wait_until
+
+# --- the rig and its calibration, as numbers -----------------------------------------
+
+
+def test_intrinsics_are_mujocos_projection() -> None:
+    k = Intrinsics.from_fovy(640, 480, 60.0)
+    assert k.fy == pytest.approx(480 / (2 * math.tan(math.radians(30))))
+    assert k.fx == k.fy  # square pixels
+    assert (k.cx, k.cy) == (319.5, 239.5)  # the centre; pixel (0, 0) is the top-left one
+    assert k.project(np.array([[0.0, 0.0, 2.0]])).tolist() == [[319.5, 239.5]]
+
+
+def test_stereo_calibration_follows_ruling_19() -> None:
+    c = stereo_calibration(Rig())
+    assert c.stereo.baseline == pytest.approx(0.06)
+    # x_right = R x_left + T: the left eye's origin is 6 cm to the right eye's left (-x)
+    assert pytest.approx([-0.06, 0.0, 0.0], abs=1e-12) == c.stereo.T
+    assert pytest.approx([1, 0, 0, 0, 1, 0, 0, 0, 1], abs=1e-12) == c.stereo.R
+    doc = msgspec.json.decode(msgspec.json.encode(c))
+    assert set(doc) == {"left", "right", "stereo"}
+    assert set(doc["left"]) == {"width", "height", "fx", "fy", "cx", "cy", "distortion_model", "d"}
+    assert doc["left"]["distortion_model"] == "plumb_bob" and doc["left"]["d"] == [0.0] * 5
+
+
+def test_camera_settings_and_their_errors() -> None:
+    rig = parse_overrides(["eyes=1280x720@30", "orbbec_front=@5", "resize=640x360"])
+    assert (rig.camera("left_eye").width, rig.camera("right_eye").rate) == (1280, 30.0)
+    assert rig.camera("orbbec_front").rate == 5.0 and rig.camera("orbbec_front").width == 640
+    assert rig.resize == (640, 360)
+    assert parse_overrides([]).resize == (320, 240)  # half the eyes' 640x480
+    bad = {
+        "left_eye": "NAME=WxH@HZ",
+        "nose=640x480": "unknown camera 'nose'",
+        "camera_l=8x8": "size must be 16..4096",
+        "camera_l=640x480@0": "rate must be in [0.1, 60]",
+        "left_eye=800x600": "stereo pair must share size and rate",
+        "resize=320x100": "aspect ratio",
+        "resize=320x240@5": "resize takes a size only",
+    }
+    for item, why in bad.items():
+        with pytest.raises(CameraConfigError, match=re_escape(why)):
+            parse_overrides([item])
+
+
+def re_escape(s: str) -> str:
+    import re
+
+    return re.escape(s)
+
+
+def test_bad_camera_setting_stops_rgw_sim_at_start(tmp_path: Path) -> None:
+    r = subprocess.run(
+        [sys.executable, "-m", "cli.main", "sim", "--camera", "orbbec_rear=640x480@500"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode != 0
+    assert "orbbec_rear=640x480@500" in r.stderr and "rate must be in" in r.stderr
+
+
+# --- calibration against what MuJoCo renders -----------------------------------------
+
+#: marker points in each camera's optical frame (m), spread over the image and all above
+#: the floor for the chassis cameras (0.25 m high, 15 degrees down)
+MARKERS = ((0.0, -0.1, 0.8), (0.25, -0.2, 1.2), (-0.3, -0.25, 1.5), (0.3, 0.05, 0.6))
+GREEN = (0.0, 1.0, 0.0)
+
+
+def _posed(model: mujoco.MjModel) -> mujoco.MjData:
+    data = mujoco.MjData(model)
+    for n in JOINT_NAMES:
+        data.qpos[model.jnt_qposadr[model.joint(n).id]] = HOME[n]
+    mujoco.mj_forward(model, data)
+    return data
+
+
+def optical_pose(
+    model: mujoco.MjModel, data: mujoco.MjData, spec: CameraSpec
+) -> tuple[np.ndarray, np.ndarray]:
+    """The optical frame in the world, from the parent body's pose and the rig's
+    documented mount (docs/frames.md), not from MuJoCo's camera."""
+    b = model.body(spec.parent).id
+    r_body = data.xmat[b].reshape(3, 3)
+    return data.xpos[b] + r_body @ np.array(spec.pos), r_body @ optical_rotation(spec)
+
+
+@pytest.fixture(scope="module")
+def marked() -> Iterator[tuple[mujoco.MjModel, mujoco.MjData, Renderer, Rig]]:
+    """The room with green markers at known points in front of every camera; the robot
+    is moved to geom group 3 (not drawn) so that it hides no marker."""
+    rig = Rig()
+    plain = mujoco.MjModel.from_xml_string(mjcf(world=world.scene("room"), floating=True))
+    data = _posed(plain)
+    geoms = []
+    for spec in rig.cameras:
+        p, r = optical_pose(plain, data, spec)
+        for m in MARKERS:
+            w = p + r @ np.array(m)
+            geoms.append(
+                f'<geom type="sphere" size="0.01" pos="{w[0]} {w[1]} {w[2]}" '
+                f'rgba="{GREEN[0]} {GREEN[1]} {GREEN[2]} 1" contype="0" conaffinity="0"/>'
+            )
+    xml = mjcf(world=world.scene("room") + "\n".join(geoms), floating=True)
+    model = sensor_model(xml, rig)
+    model.geom_group[model.geom_group == 1] = 3
+    data = _posed(model)
+    renderer = Renderer(model, rig.cameras)
+    yield model, data, renderer, rig
+    renderer.close()
+
+
+def _centroid(rgb: np.ndarray, near: np.ndarray, half: int = 9) -> np.ndarray | None:
+    u0, v0 = (round(float(x)) for x in near)
+    win = rgb[max(v0 - half, 0) : v0 + half + 1, max(u0 - half, 0) : u0 + half + 1].astype(int)
+    g = win[..., 1]
+    mask = (g > 40) & (win[..., 0] < 0.3 * g) & (win[..., 2] < 0.3 * g)
+    if mask.sum() < 3:
+        return None
+    vs, us = np.nonzero(mask)
+    return np.array([us.mean() + max(u0 - half, 0), vs.mean() + max(v0 - half, 0)])
+
+
+@pytest.mark.parametrize("name", [c.name for c in RIG])
+def test_markers_land_where_the_calibration_puts_them(marked: Any, name: str) -> None:
+    model, data, renderer, rig = marked
+    spec = rig.camera(name)
+    rgb, _ = renderer.render(data, name, spec.width, spec.height)
+    assert rgb is not None
+    k = Intrinsics.of(spec)
+    p, r = optical_pose(model, data, spec)
+    for m in MARKERS:
+        # where the published K puts the marker, from its world position
+        w = p + r @ np.array(m)
+        expected = k.project((r.T @ (w - p))[None])[0]
+        found = _centroid(rgb, expected)
+        assert found is not None, f"{name}: no marker near {expected}"
+        assert np.linalg.norm(found - expected) < 1.0, (name, m, found, expected)
+
+
+@pytest.mark.parametrize("name", [c.name for c in RIG if c.depth is not None])
+def test_depth_is_distance_along_the_optical_axis(marked: Any, name: str) -> None:
+    """Depth at every pixel against MuJoCo's own ray casting through the pixel."""
+    model, data, renderer, rig = marked
+    spec = rig.camera(name)
+    _, depth = renderer.render(data, name, spec.width, spec.height, rgb=False, depth=True)
+    assert depth is not None
+    k = Intrinsics.of(spec)
+    p, r = optical_pose(model, data, spec)
+    groups = np.array([1, 0, 1, 0, 0, 0], np.uint8)  # what the camera draws: not the robot
+    rng = np.random.default_rng(7)
+    us, vs = rng.integers(0, spec.width, 300), rng.integers(0, spec.height, 300)
+    good = total = 0
+    geomid = np.zeros(1, np.int32)
+    for u, v in zip(us, vs, strict=True):
+        ray = np.array([(u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0])
+        unit = r @ (ray / np.linalg.norm(ray))
+        dist = mujoco.mj_ray(model, data, p, unit, groups, 1, -1, geomid)
+        z = dist / np.linalg.norm(ray)  # planar depth: along the optical axis
+        if dist < 0 or not 0.2 < z < 20.0:
+            continue
+        total += 1
+        good += abs(depth[v, u] - z) <= 0.01 * z
+    assert total > 100
+    assert good >= 0.97 * total, f"{name}: {good}/{total} pixels within 1 %"
+
+
+def test_depth_of_a_wall_at_a_known_distance(marked: Any) -> None:
+    """The front chassis camera sees the front wall (x = 4.95 m) through the doorway."""
+    model, data, renderer, rig = marked
+    spec = rig.camera("orbbec_front")
+    _, depth = renderer.render(data, spec.name, spec.width, spec.height, rgb=False, depth=True)
+    assert depth is not None
+    k = Intrinsics.of(spec)
+    p, r = optical_pose(model, data, spec)
+    wall_x = world.WALLS[0][1] - world.WALLS[0][3]
+    for u, v in ((320, 40), (280, 60), (360, 25)):
+        ray = r @ np.array([(u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0])
+        z = (wall_x - p[0]) / ray[0]  # the ray's optical z is 1: z is the planar depth
+        assert depth[v, u] == pytest.approx(z, rel=0.01)
+
+
+# --- the topics, through the gateway ------------------------------------------------
+
+SMALL = ["all=64x48@8", "resize=32x24"]
+
+
+@pytest.fixture(scope="module")
+def sim_with_cameras(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str]]:
+    port = free_port()
+    backend = SimBackend(speed=1.0, cameras=parse_overrides(SMALL))
+    gw = Gateway(backend, listen=[locator(port)], state_dir=tmp_path_factory.mktemp("cameras"))
+    try:
+        assert backend.cameras is not None
+        backend.cameras.wait_ready()
+        yield backend, locator(port)
+    finally:
+        gw.close()
+
+
+def test_nothing_renders_while_nobody_watches(sim_with_cameras: Any) -> None:
+    backend, loc = sim_with_cameras
+    feed = backend.cameras.feed
+    before = int(feed._ctl[0])  # the renderer's requests for state
+    time.sleep(0.5)
+    assert int(feed._ctl[0]) == before, "the renderer asked for state with nobody watching"
+    with open_session("client", connect=[loc]) as s:
+        got: list[int] = []
+        sub = s.declare_subscriber("orbbec/rear/rgb", lambda smp: got.append(1))
+        assert wait_until(lambda: len(got) >= 2, timeout=30)
+        sub.undeclare()
+
+        def quiet() -> bool:  # no request for state in a whole second
+            n = int(feed._ctl[0])
+            time.sleep(1.0)
+            return int(feed._ctl[0]) == n
+
+        assert wait_until(quiet, timeout=20), "still rendering after the subscriber left"
+
+
+def _plausible_rgb(img: Image) -> None:
+    px = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, 3)
+    assert px.std() > 5.0, "a blank picture"
+    assert len(np.unique(px.reshape(-1, 3), axis=0)) > 10, "a constant picture"
+
+
+def _plausible_depth(img: Image, lo: float, hi: float) -> None:
+    mm = np.frombuffer(img.data, "<u2").reshape(img.height, img.width)
+    hit = mm[mm > 0]
+    # (at home the wrist cameras see their fingers, nearer than their range, and the sky)
+    assert hit.size > 0.05 * mm.size, "almost no returns"
+    assert hit.min() >= lo * 1000 - 1 and hit.max() <= hi * 1000 + 1
+    assert hit.max() - hit.min() > 20, "a flat depth image"
+
+
+def test_every_camera_topic(sim_with_cameras: Any) -> None:
+    backend, loc = sim_with_cameras
+    rig: Rig = backend.cameras.rig
+    last: dict[str, bytes] = {}
+    with open_session("client", connect=[loc]) as s:
+        subs = [
+            s.declare_subscriber(
+                t.lstrip("/"), lambda smp, t=t: last.__setitem__(t, smp.payload.to_bytes())
+            )
+            for t in sorted(TOPICS)
+        ]
+        assert wait_until(lambda: set(last) == set(TOPICS), timeout=60), set(TOPICS) - set(last)
+        for sub in subs:
+            sub.undeclare()
+    assert len(TOPICS) == 18  # the document's 16 and the 2 sim extras
+    assert {e.name for e in extras()} <= TOPICS
+
+    for spec in rig.cameras:
+        for st in spec.streams:
+            payload = last[st.topic]
+            if st.kind == "info":
+                info = CODEC.decode(payload, CameraInfo, "msgpack")
+                k = Intrinsics.of(spec)
+                assert info.header.frame_id == st.frame_id
+                assert (info.width, info.height) == (spec.width, spec.height)
+                assert info.k == pytest.approx(k.k) and info.p == pytest.approx(k.p())
+                assert info.d == [0.0] * 5 and info.distortion_model == "plumb_bob"
+                continue
+            img = CODEC.decode(payload, Image, "msgpack")
+            assert img.header.frame_id == st.frame_id, st.topic
+            w, h = rig.resize if st.kind == "resize" else (spec.width, spec.height)
+            assert (img.width, img.height) == (w, h), st.topic
+            if st.kind == "depth":
+                assert spec.depth is not None
+                assert img.encoding == "16UC1" and img.step == 2 * w and img.is_bigendian == 0
+                assert len(img.data) == img.step * h
+                _plausible_depth(img, *spec.depth)
+            else:
+                assert img.encoding == "rgb8" and img.step == 3 * w
+                assert len(img.data) == img.step * h
+                _plausible_rgb(img)
+
+    jpeg = CODEC.decode(last["/camera/kfc_compressed"], CompressedImage, "msgpack")
+    assert jpeg.format == "jpeg" and jpeg.header.frame_id == "kfc_compressed"
+    both = simplejpeg.decode_jpeg(jpeg.data)
+    eye = rig.camera("left_eye")
+    assert both.shape == (eye.height, 2 * eye.width, 3)  # left | right
+    assert both.std() > 5.0
+
+    calib = CODEC.decode(last["/camera/kfc_calib_data"], String, "msgpack")
+    doc = msgspec.json.decode(calib.data, type=StereoCalibration)
+    assert doc == stereo_calibration(rig)
+    assert (doc.left.width, doc.left.height) == (eye.width, eye.height)
