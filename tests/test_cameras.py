@@ -74,7 +74,8 @@ def test_camera_settings_and_their_errors() -> None:
     bad = {
         "left_eye": "NAME=WxH@HZ",
         "nose=640x480": "unknown camera 'nose'",
-        "camera_l=8x8": "size must be 16..4096",
+        "camera_l=8x8": "size must be 16..1920",
+        "all=1920x1920": "at most 2304000 pixels",
         "camera_l=640x480@0": "rate must be in [0.1, 60]",
         "left_eye=800x600": "stereo pair must share size and rate",
         "resize=320x100": "aspect ratio",

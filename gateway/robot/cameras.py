@@ -83,7 +83,11 @@ class CameraSpec:
         return tuple(s.topic for s in self.streams)
 
 
-MAX_SIDE: Final = 4096  # px; MuJoCo's offscreen buffer is sized to the largest camera
+MAX_SIDE: Final = 1920  # px
+#: The largest frame, 1920x1200: an rgb8 image of it is 6.9 MB, and the gateway's Zenoh
+#: session (which routes the renderer's frames) drops messages from about 14 MB on
+#: while reassembling them (measured with zenoh 1.10 and the gateway's 1 MiB setting).
+MAX_PIXELS: Final = 1920 * 1200
 MAX_RATE: Final = 60.0  # Hz
 
 
@@ -91,6 +95,10 @@ def check_mode(name: str, width: int, height: int, rate: float) -> None:
     if not (16 <= width <= MAX_SIDE and 16 <= height <= MAX_SIDE):
         raise CameraConfigError(
             f"{name}: size must be 16..{MAX_SIDE} px on each side, got {width}x{height}"
+        )
+    if width * height > MAX_PIXELS:
+        raise CameraConfigError(
+            f"{name}: at most {MAX_PIXELS} pixels (1920x1200), got {width}x{height}"
         )
     if not (math.isfinite(rate) and 0.1 <= rate <= MAX_RATE):
         raise CameraConfigError(f"{name}: rate must be in [0.1, {MAX_RATE:g}] Hz, got {rate}")
