@@ -107,9 +107,10 @@ def cmd_list(args: argparse.Namespace) -> int:
         print(f"{r['name']:<{w}}  {r['kind']:<4}  {r['type']:<{wt}}  {r['since']}")
     twins = sum(1 for r in rows if r["twin_of"])
     extra = sum(1 for r in rows if r["extra"])
+    doc = len(rows) - extra
     print(
-        f"\n{len(rows)} names ({len(rows) - twins} endpoints and {twins} simulation twins; "
-        f"{extra} of them sim extras, not in the document)"
+        f"\n{doc} names ({doc - twins} endpoints and {twins} simulation twins)"
+        + (f", and {extra} sim extras that the document does not list" if extra else "")
     )
     return OK
 

@@ -331,3 +331,25 @@ def test_every_camera_topic(sim_with_cameras: Any) -> None:
     doc = msgspec.json.decode(calib.data, type=StereoCalibration)
     assert doc == stereo_calibration(rig)
     assert (doc.left.width, doc.left.height) == (eye.width, eye.height)
+
+
+def test_frames_doc_gives_the_rigs_poses() -> None:
+    """docs/frames.md's camera table is the rig's data (wrists given in ``*_ft``)."""
+    text = (ROOT / "docs" / "frames.md").read_text(encoding="utf-8")
+    rows = [ln for ln in text.split("## Cameras", 1)[1].splitlines() if ln.startswith("| `")]
+    seen = set()
+    for row in rows:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        spec = Rig().camera(cells[1].strip("`"))
+        pos = np.array([float(x) for x in cells[3].strip("()").split(",")])
+        quat = np.array([float(x) for x in cells[4].strip("()").split(",")])
+        offset = np.array([0.0, 0.0, -0.06]) if cells[2].endswith("_ft`") else np.zeros(3)
+        assert pos + offset == pytest.approx(np.array(spec.pos), abs=1e-9), spec.name
+        x, y, z, w = quat
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, np.array([w, x, y, z]) / np.linalg.norm(quat))
+        assert rot.reshape(3, 3) == pytest.approx(optical_rotation(spec), abs=2e-4), spec.name
+        for frame in (f.strip(" `") for f in cells[0].split(",")):
+            seen.add(frame.split(" ")[0].strip("`"))
+    frames = {st.frame_id for c in RIG for st in c.streams} | {"kfc_compressed"}
+    assert frames <= seen

@@ -50,9 +50,9 @@ def test_list_table() -> None:
 def test_info_call_and_errors(gateway: Gateway, port: int) -> None:
     ep = ["--connect", locator(port)]
     info = json.loads(rgw("info", "--json", *ep).stdout)
-    assert info["backend"] == "none" and len(info["endpoints"]) == 58
+    assert info["backend"] == "none" and len(info["endpoints"]) == 60  # 58 and 2 sim extras
     table = rgw("info", *ep).stdout
-    assert "/control/move_robot" in table and "58 endpoints" in table
+    assert "/control/move_robot" in table and "60 endpoints" in table
     bad = rgw("call", "/mapping_node/set_map_name", '{"map_name": "no/slash"}', *ep)
     assert bad.returncode == exitcodes.USAGE and "map_name" in bad.stderr
     err = rgw("call", "/map_manager/get_map_list", *ep)

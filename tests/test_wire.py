@@ -33,7 +33,7 @@ def test_plain_zenoh_json_client(tmp_path: Path) -> None:
     assert info["encoding"] == "application/json"
     assert info["ok"]["contract_version"] == CONTRACT_VERSION
     assert info["ok"]["names"] == "plain"  # the null backend has no simulator
-    assert len(info["ok"]["endpoints"]) == 58  # 57 and the /auto_charging alias
+    assert len(info["ok"]["endpoints"]) == 60  # 57, the /auto_charging alias, 2 sim extras
 
     for step, field, code in (
         ("bad_request", "map_name", "bad_value"),
