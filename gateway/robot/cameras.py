@@ -247,10 +247,26 @@ def camera_pose(spec: CameraSpec) -> tuple[np.ndarray, tuple[float, float, float
     return np.array(spec.pos, dtype=float), quat_wxyz(mujoco_rotation(spec))
 
 
-def camera_mjcf(spec: CameraSpec) -> str:
-    """``<camera>`` for the parent body's MJCF."""
+def frame_ids(spec: CameraSpec) -> tuple[str, ...]:
+    """The optical frames that name this camera's images in their headers."""
+    out = [st.frame_id for st in spec.streams if st.frame_id]
+    if spec.name == "left_eye":  # the JPEG of the pair is the left eye's view, extended
+        out += [st.frame_id for st in STEREO_STREAMS if st.frame_id]
+    return tuple(dict.fromkeys(out))
+
+
+def camera_mjcf(spec: CameraSpec, camera: bool = True) -> str:
+    """``<camera>`` for the parent body's MJCF (unless not ``camera``), and a ``<site>``
+    per optical frame its headers name (the frame tree, tf_static, the URDF and the
+    controller's Pinocchio model take sites as frames)."""
     pos, quat = camera_pose(spec)
-    return f'<camera name="{spec.name}" pos="{_v(pos)}" quat="{_v(quat)}" fovy="{spec.fovy:.9g}"/>'
+    opt = quat_wxyz(optical_rotation(spec))
+    sites = "".join(
+        f'<site name="{f}" pos="{_v(pos)}" quat="{_v(opt)}" size="0.005" group="5"/>'
+        for f in frame_ids(spec)
+    )
+    cam = f'<camera name="{spec.name}" pos="{_v(pos)}" quat="{_v(quat)}" fovy="{spec.fovy:.9g}"/>'
+    return (cam if camera else "") + sites
 
 
 # --- start-up settings ------------------------------------------------------------------

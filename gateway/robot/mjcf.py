@@ -62,9 +62,9 @@ def robot_xml(
         for side, tool in zip(("left", "right"), tools, strict=True)
     }
     pad = "  " * indent
-    if not rigid:  # the cameras (gateway.robot.cameras), on their parent bodies
-        for cam in RIG:
-            extras[cam.parent] = f"{extras.get(cam.parent, '')}\n{pad}  {camera_mjcf(cam)}"
+    for cam in RIG:  # the cameras (gateway.robot.cameras) and their frames, on their bodies
+        xml = camera_mjcf(cam, camera=not rigid)  # Pinocchio's model: the frames only
+        extras[cam.parent] = f"{extras.get(cam.parent, '')}\n{pad}  {xml}"
     out = [
         f'{pad}<body name="base" pos="0 0 0">',
         *([f'{pad}  <freejoint name="base"/>'] if floating else []),
