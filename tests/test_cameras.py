@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -353,3 +354,38 @@ def test_frames_doc_gives_the_rigs_poses() -> None:
             seen.add(frame.split(" ")[0].strip("`"))
     frames = {st.frame_id for c in RIG for st in c.streams} | {"kfc_compressed"}
     assert frames <= seen
+
+
+def test_slow_and_latest_only_subscribers(sim_with_cameras: Any) -> None:
+    """A camera subscriber that never keeps up does not hold back state: joint feedback
+    keeps flowing while it blocks; a one-slot ring channel holds only the newest frame."""
+    import zenoh
+
+    _, loc = sim_with_cameras
+    with open_session("client", connect=[loc]) as s:
+        joints: list[float] = []
+        stuck = threading.Event()
+
+        def slow(_smp: Any) -> None:
+            stuck.wait(0.5)  # a subscriber far slower than the camera's rate
+
+        subs = [
+            s.declare_subscriber("feedback/joint_sim", lambda _smp: joints.append(time.time())),
+            s.declare_subscriber("camera/left_eye", slow),
+        ]
+        ring = s.declare_subscriber("orbbec/front/rgb", zenoh.handlers.RingChannel(1))
+        assert wait_until(lambda: len(joints) > 50, timeout=30)
+        n0 = len(joints)
+        time.sleep(2.0)
+        # 200 Hz feedback: a generous floor, so that CPU contention cannot fail it
+        assert len(joints) - n0 > 60, "state was held back by a slow camera subscriber"
+        first = ring.handler.recv()
+        time.sleep(1.0)  # 8 frames come meanwhile; the ring keeps the last
+        newest = ring.handler.recv()
+        assert ring.handler.try_recv() is None
+        t_first = CODEC.decode(first.payload.to_bytes(), Image, "msgpack").header.stamp
+        t_new = CODEC.decode(newest.payload.to_bytes(), Image, "msgpack").header.stamp
+        assert t_new.to_seconds() - t_first.to_seconds() > 0.3
+        stuck.set()
+        for sub in [*subs, ring]:
+            sub.undeclare()
