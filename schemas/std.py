@@ -22,8 +22,10 @@ class Time(Strict):
 
     @classmethod
     def from_seconds(cls, t: float) -> Time:
-        sec = int(t // 1)
-        return cls(sec=sec, nanosec=round((t - sec) * 1e9) % 1_000_000_000)
+        # round the whole time once, then split: rounding the fraction alone can give a
+        # full second of nanoseconds (2.9999999999 s would become 2 s)
+        sec, nanosec = divmod(round(t * 1e9), 1_000_000_000)
+        return cls(sec=sec, nanosec=nanosec)
 
     @classmethod
     def now(cls) -> Time:

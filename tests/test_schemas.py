@@ -59,3 +59,10 @@ def test_time_conversions() -> None:
     t = S.Time.from_seconds(12.25)
     assert (t.sec, t.nanosec) == (12, 250_000_000)
     assert t.to_seconds() == 12.25
+
+
+@pytest.mark.parametrize("t", [2.9999999999, 0.9999999996, 1e6 - 1e-10, -0.5, -1.9999999999])
+def test_time_from_seconds_carries_a_rounded_second(t: float) -> None:
+    stamp = S.Time.from_seconds(t)
+    assert 0 <= stamp.nanosec < 1_000_000_000
+    assert abs(stamp.to_seconds() - t) < 1e-6
