@@ -74,7 +74,7 @@ def run_target(
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--inputs", type=int, default=110_000)
+    ap.add_argument("--inputs", type=int, default=130_000)
     a = ap.parse_args()
     port = free_port()
     with tempfile.TemporaryDirectory() as state:
