@@ -96,6 +96,10 @@ class PinocchioPlant:
             self.v[:] = 0.0
         self._t += dt
 
+    def base_acceleration(self) -> None:
+        """A fixed base: the arms feel standard gravity."""
+        return None
+
     # --- the world acting on the robot (tests) -----------------------------------------
 
     def push(self, joint: str, torque: float) -> None:

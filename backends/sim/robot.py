@@ -38,6 +38,15 @@ class MujocoRobot:
                 for s in sensors
             ]
         )
+        # the chassis IMU's accelerometer and the base's free joint (floating base only)
+        m = self.model
+        accel = [i for i in range(m.nsensor) if m.sensor(i).name == "imu_accel"]
+        self._accel = int(m.sensor_adr[accel[0]]) if accel else -1
+        if self._accel >= 0:
+            site = m.site("imu_chassis_link")
+            self._imu_p = m.site_pos[site.id].copy()  # in the base frame, axes aligned
+            self._base_dof = int(m.jnt_dofadr[m.joint("base").id])
+        self._acc = np.zeros(6)
         self._q = np.zeros(len(JOINT_NAMES))
         self._qd = np.zeros(len(JOINT_NAMES))
         self._wrench = np.zeros(12)
@@ -85,6 +94,22 @@ class MujocoRobot:
 
     def step(self) -> None:
         mujoco.mj_step(self.model, self.data)
+
+    def base_acceleration(self) -> np.ndarray | None:
+        """The base's specific force at its origin and angular acceleration (base frame);
+        None on a fixed base. The chassis IMU's accelerometer (noise-free, its site aligned
+        with the base at p, 0.2 m above the origin) moved to the origin,
+        f_0 = f_imu - w' x p - w x (w x p), and w' the free joint's acceleration (a
+        hardware backend differentiates the gyro). mj_step computes both at the start of
+        the last step: they lag one period."""
+        if self._accel < 0:
+            return None
+        d, acc, i = self.data, self._acc, self._base_dof
+        w, dw, p = d.qvel[i + 3 : i + 6], d.qacc[i + 3 : i + 6], self._imu_p
+        acc[3:] = dw
+        acc[:3] = d.sensordata[self._accel : self._accel + 3]
+        acc[:3] -= np.cross(dw, p) + np.cross(w, np.cross(w, p))
+        return acc
 
     # --- for tests and the viewer: the world acting on the robot ----------------------
 

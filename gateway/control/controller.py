@@ -319,7 +319,10 @@ class Controller:
         lim = self.limits.effort
         np.minimum(np.maximum(tau, -lim, out=tau), lim, out=tau)
         if self.status != Status.ERROR and self.status != Status.INIT:
-            fault = self.safety.check(self.mode, self.safe_level, q, qd, ref.q, ref.qd, tau, M, g)
+            g_base = kin.base_gravity(q)  # the observer: the base's acceleration as gravity
+            fault = self.safety.check(
+                self.mode, self.safe_level, q, qd, ref.q, ref.qd, tau, M, g_base
+            )
             if fault is not None:
                 self._fault(fault)
         self._finish_cycle()

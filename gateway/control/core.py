@@ -42,6 +42,7 @@ from schemas import (
 
 from ..provider import Backend, GoalHandle, Hub
 from .controller import Controller, State
+from .inertial import InertialGravity
 from .kinematics import Kinematics
 from .limits import Limits
 from .modes import Status
@@ -101,6 +102,7 @@ class RobotCore(Backend):
         self.speed = speed
         self.kin = kin
         self.controller = Controller(kin, limits, plant.friction, plant.dt, home, stream_watchdog)
+        self.inertial = InertialGravity(kin)  # the base's acceleration, as gravity
         self._joint_every = max(1, round(1.0 / (joint_rate * plant.dt)))
         self._state_every = max(1, round(1.0 / (state_rate * plant.dt)))
         self._clock_every = max(1, round(CLOCK_PERIOD / plant.dt))
@@ -182,6 +184,7 @@ class RobotCore(Backend):
                 c0 = time.perf_counter()
                 k0 = self._cycle
                 t, q, qd, wrench = plant.read()
+                self.inertial.update(plant.base_acceleration())
                 tau, enabled = ctl.update(t, q, qd)
                 plant.write(tau, enabled)
                 if self.control_times is not None:

@@ -107,6 +107,8 @@ class Kinematics:
             )
         self.data = self.model.createData()
         self._lower_tri = np.tril_indices(self.model.nv, -1)
+        self._moving: pin.Model | None = None  # the model under the base's g - a
+        self._moving_data: pin.Data | None = None
         self.last_rot_error = 0.0  # rotation error before the last IK step (rad)
         self._torso = self.model.getFrameId("torso")
         self._tcp = {s: pin.SE3.Identity() for s in ARMS}
@@ -181,6 +183,22 @@ class Kinematics:
         )
 
     # --- dynamics --------------------------------------------------------------------
+
+    def set_base_gravity(self, acc: np.ndarray) -> None:
+        """The base's acceleration (f, w') (6 values, base frame), which
+        :meth:`base_gravity` takes as gravity (:mod:`gateway.control.inertial`)."""
+        if self._moving is None:  # a model of its own: the clones keep standard gravity
+            self._moving = self.model.copy()
+            self._moving_data = self._moving.createData()
+        self._moving.gravity.linear = -acc[:3]
+        self._moving.gravity.angular = -acc[3:]
+
+    def base_gravity(self, q: np.ndarray) -> np.ndarray:
+        """g(q) with the base's acceleration :meth:`set_base_gravity` set as gravity
+        (standard gravity until then): what holding still takes on the moving base."""
+        if self._moving is None:
+            return self.gravity(q)
+        return pin.computeGeneralizedGravity(self._moving, self._moving_data, q)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         return pin.computeGeneralizedGravity(self.model, self.data, q)

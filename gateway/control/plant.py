@@ -49,3 +49,10 @@ class Plant(Protocol):
     def step(self) -> None:
         """Advance one control period."""
         ...
+
+    def base_acceleration(self) -> np.ndarray | None:
+        """How the base accelerates, in the base frame: its specific force at its origin,
+        f = R^T (a - g) (m/s^2: what an accelerometer there reads, (0, 0, 9.81) at rest),
+        then its angular acceleration w' (rad/s^2): 6 values, or None on a fixed base.
+        The momentum observer takes them as gravity (:mod:`gateway.control.inertial`)."""
+        ...
