@@ -44,7 +44,10 @@ class MujocoRobot:
         self._accel = int(m.sensor_adr[accel[0]]) if accel else -1
         if self._accel >= 0:
             site = m.site("imu_chassis_link")
-            self._imu_p = m.site_pos[site.id].copy()  # in the base frame, axes aligned
+            p = m.site_pos[site.id].copy()  # in the base frame, axes aligned
+            self._imu_p = p
+            # w' x p = P w' (np.cross costs tens of us a call: a 3x3 product, one)
+            self._imu_px = np.array([[0, p[2], -p[1]], [-p[2], 0, p[0]], [p[1], -p[0], 0]])
             self._base_dof = int(m.jnt_dofadr[m.joint("base").id])
         self._acc = np.zeros(6)
         self._q = np.zeros(len(JOINT_NAMES))
@@ -108,7 +111,8 @@ class MujocoRobot:
         w, dw, p = d.qvel[i + 3 : i + 6], d.qacc[i + 3 : i + 6], self._imu_p
         acc[3:] = dw
         acc[:3] = d.sensordata[self._accel : self._accel + 3]
-        acc[:3] -= np.cross(dw, p) + np.cross(w, np.cross(w, p))
+        acc[:3] -= self._imu_px @ dw  # w' x p
+        acc[:3] -= (w @ p) * w - (w @ w) * p  # w x (w x p)
         return acc
 
     # --- for tests and the viewer: the world acting on the robot ----------------------
