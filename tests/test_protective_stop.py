@@ -127,9 +127,12 @@ def test_legal_base_commands_never_trip_a_protective_stop(
     b._hooks.remove(watch)
     assert not any(e.code == "protective_stop" for e in seen), [e.message for e in seen]
     assert peak[0] < 20.0  # Nm: well under the 40 Nm on ANKLE a collision takes
-    xy = np.array(path)  # it did drive, and clear of the walls (y = +-3, x = -3)
+    # it did drive, and stayed clear of the walls (y = +-3, x = -3): the path depends on
+    # when each command arrives (the sim runs as fast as it can), so the bound keeps the
+    # base's 0.35 m footprint plus the arms' 0.3 m off a wall, not a fixed path
+    xy = np.array(path)
     assert np.ptp(xy, axis=0).max() > 1.0, np.ptp(xy, axis=0)
-    assert np.abs(xy[:, 1]).max() < 2.0 and xy[:, 0].min() > -2.0, (xy.min(0), xy.max(0))
+    assert np.abs(xy[:, 1]).max() < 2.3 and xy[:, 0].min() > -2.3, (xy.min(0), xy.max(0))
     events.close()
 
 
