@@ -82,19 +82,6 @@ def test_wholebody(sim_process: GatewayProcess) -> None:
     assert "StopMove: stopped" in out
 
 
-def test_readme_sdk_snippet(sim_process: GatewayProcess) -> None:
-    """The README's SDK example works as written (on the test's port)."""
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    block = re.search(r"```python\n(from gateway.client import connect.*?)```", text, re.S)
-    assert block is not None
-    code = block.group(1).replace("tcp/127.0.0.1:7447", sim_process.locator)
-    out = subprocess.run(
-        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
-    )
-    assert out.returncode == 0, out.stderr
-    assert "success=True" in out.stdout
-
-
 def test_base(sim_process: GatewayProcess) -> None:
     out = run("base.py", sim_process.locator)
     m = re.search(r"left hand: index (\d+) %, middle (\d+) %", out)
@@ -106,3 +93,18 @@ def test_base(sim_process: GatewayProcess) -> None:
     assert imu is not None and abs(float(imu.group(1)) - 9.81) < 0.15
     assert "frame odom -> base_footprint" in out
     assert "the watchdog stopped the base" in out
+
+
+# After test_base: the README's snippet drives the base, and base.py's figures (the
+# wall ahead, the odometry) are those of a robot still at its start pose.
+def test_readme_sdk_snippet(sim_process: GatewayProcess) -> None:
+    """The README's SDK example works as written (on the test's port)."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = re.search(r"```python\n(from gateway.client import connect.*?)```", text, re.S)
+    assert block is not None
+    code = block.group(1).replace("tcp/127.0.0.1:7447", sim_process.locator)
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    assert "success=True" in out.stdout
