@@ -26,12 +26,15 @@ def main() -> None:
         imu = robot.next("/imu/chassis/refined")
         print(f"IMU at rest: {imu.linear_acceleration.z:.2f} m/s^2 up")
 
-        start = robot.next("/feedback/odom").pose.pose.position
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 3.0:  # a slow arc for 3 s, a command every 0.1 s
-            robot.publish("/control/cmd_vel", {"linear": {"x": 0.3}, "angular": {"z": 0.2}})
+        first = robot.next("/feedback/odom")
+        start, t0 = first.pose.pose.position, first.header.stamp.to_seconds()
+        odom = first
+        # a slow arc to the right for 3 s of the robot's clock (a simulator may run faster
+        # than real time), a command every 0.1 s; to the left it meets the room's table
+        while odom.header.stamp.to_seconds() - t0 < 3.0:
+            robot.publish("/control/cmd_vel", {"linear": {"x": 0.3}, "angular": {"z": -0.2}})
             time.sleep(0.1)
-        odom = robot.next("/feedback/odom")
+            odom = robot.next("/feedback/odom")
         p = odom.pose.pose
         yaw = 2 * math.atan2(p.orientation.z, p.orientation.w)
         print(
@@ -45,6 +48,7 @@ def main() -> None:
         print(f"the watchdog stopped the base: {stopped.twist.twist.linear.x:.3f} m/s")
         motors = robot.next("/feedback/omni_chassis_motors")
         print(f"modules LF RF LB RB: {[round(a, 2) for a in motors.position]} rad")
+        print(f"robot status: {robot.state.status}")  # Error after a collision
 
 
 if __name__ == "__main__":

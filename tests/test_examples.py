@@ -93,6 +93,8 @@ def test_base(sim_process: GatewayProcess) -> None:
     assert imu is not None and abs(float(imu.group(1)) - 9.81) < 0.15
     assert "frame odom -> base_footprint" in out
     assert "the watchdog stopped the base" in out
+    status = re.search(r"robot status: (\w+)", out)
+    assert status is not None and status.group(1) != "Error"  # the arc misses the furniture
 
 
 # After test_base: the README's snippet drives the base, and base.py's figures (the
