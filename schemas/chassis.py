@@ -132,9 +132,9 @@ def check_covariance(field: str, cov: list[float]) -> None:
             a, b = cov[6 * i + j], cov[6 * j + i]
             if abs(a - b) > 1e-9 * scale:
                 raise CommandError(
-                    f"{field}[{6 * i + j}]",
-                    f"must be symmetric: [{i}][{j}] = {a} but [{j}][{i}] = {b}",
                     "not_symmetric",
+                    f"must be symmetric: [{i}][{j}] = {a} but [{j}][{i}] = {b}",
+                    f"{field}[{6 * i + j}]",
                 )
     eps = 1e-9 * scale
     L = [[0.0] * 6 for _ in range(6)]
@@ -144,9 +144,9 @@ def check_covariance(field: str, cov: list[float]) -> None:
             if i == j:
                 if s <= 0.0:
                     raise CommandError(
-                        field,
-                        "must be positive semi-definite (it has a negative eigenvalue)",
                         "not_psd",
+                        "must be positive semi-definite (it has a negative eigenvalue)",
+                        field,
                     )
                 L[i][i] = math.sqrt(s)
             else:

@@ -603,3 +603,25 @@ def test_a_hand_command_without_names_addresses_the_six_joints() -> None:
     with pytest.raises(PayloadError) as exc:
         CODEC.decode(CODEC.encode({"mode": 0, "value": [10, 20]}, "json"), S.HandCommand, "json")
     assert exc.value.code == "bad_length" and exc.value.field == "value"
+
+
+@pytest.mark.parametrize(
+    ("cov", "code", "field"),
+    [
+        (
+            [0.1, 0.05] + [0.0] * 4 + [0.0] + [0.1] + [0.0] * 28,
+            "not_symmetric",
+            "pose.covariance[1]",
+        ),
+        ([-0.1] + [0.0] * 35, "not_psd", "pose.covariance"),
+    ],
+)
+def test_a_relocalization_covariance_must_be_a_covariance(
+    cov: list[float], code: str, field: str
+) -> None:
+    """A covariance that is not symmetric, or not positive semi-definite, names the
+    field and the rule (code, rule, field: the order of every error)."""
+    with pytest.raises(S.CommandError) as exc:
+        S.SetPose_Request(pose=S.PoseWithCovariance(covariance=cov))
+    assert (exc.value.code, exc.value.field) == (code, field)
+    assert "must be" in exc.value.rule
