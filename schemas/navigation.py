@@ -9,7 +9,7 @@ import msgspec
 
 from ._base import CommandError, Lenient, Strict, action, message, quote, service
 from .chassis import check_covariance, check_planar_pose
-from .geometry import Pose, PoseWithCovariance
+from .geometry import Pose, PoseStamped, PoseWithCovariance
 from .std import Header, Time
 
 MAP_NAME_RE: Final = re.compile(r"[A-Za-z0-9_]+")
@@ -190,3 +190,50 @@ AutoCharging = action(
     AutoCharging_Result,
     AutoCharging_Feedback,
 )
+
+
+@message("nav_msgs/msg/Path")
+class Path(Strict):
+    """A planned path: poses in ``header.frame_id`` (``map``), start first."""
+
+    header: Header = msgspec.field(default_factory=Header)
+    poses: list[PoseStamped] = msgspec.field(default_factory=list)
+
+
+#: Where a navigation goal came from (``NavigationStatus.source``).
+NAV_SOURCES: Final = ("nav2_pose", "ctrl_pose", "auto_charing")
+#: ``NavigationStatus.state``: the first five while a goal runs, the last three end it.
+NAV_STATES: Final = (
+    "idle",
+    "planning",
+    "driving",
+    "recovering",
+    "docking",
+    "reached",
+    "failed",
+    "canceled",
+)
+NAV_TERMINAL: Final = frozenset({"reached", "failed", "canceled"})
+
+
+@message("robot_gateway/msg/NavigationStatus")
+class NavigationStatus(Lenient):
+    """``_gateway/navigation``: what became of the newest base goal (nav2_pose, ctrl_pose
+    or auto_charing), at 5 Hz while it runs and on every change of ``state``.
+
+    ``goal_id`` is a counter the gateway assigns (0: no goal yet); ``goal_stamp`` echoes
+    the goal's ``header.stamp``, so a client matches its own goal; ``goal`` is the goal
+    as received (``frame_id`` ``map``, or ``base_footprint`` for ctrl_pose);
+    ``distance_remaining`` in m along the path (straight line for ctrl_pose); ``reason``
+    says why a goal failed or was canceled, or what a recovery does. A goal replaced by a
+    newer one ends ``canceled``, with the new goal's id in ``reason``.
+    """
+
+    stamp: Time = msgspec.field(default_factory=Time)
+    goal_id: int = 0
+    source: str = ""
+    goal_stamp: Time = msgspec.field(default_factory=Time)
+    goal: PoseStamped = msgspec.field(default_factory=PoseStamped)
+    state: str = "idle"
+    distance_remaining: float = 0.0
+    reason: str = ""

@@ -97,7 +97,8 @@ def test_ros_parser_reads_what_the_schemas_say(path: str) -> None:
         assert _fields(spec.feedback) == _expected(act.Feedback, pkg)
 
 
-STANDARD = sorted(n for n in S.MESSAGES if n.split("/")[0] not in idl.PACKAGES)
+# the gateway's own types (robot_gateway/msg/...) have no ROS counterpart
+STANDARD = sorted(n for n in S.MESSAGES if n.split("/")[0] not in (*idl.PACKAGES, "robot_gateway"))
 
 
 @pytest.mark.parametrize("name", STANDARD)
