@@ -116,9 +116,10 @@ def register(sub: Subparsers) -> None:
     )
     sim.add_argument(
         "--scene",
-        choices=("room", "grasp"),
+        choices=("room", "grasp", "obstacles"),  # backends.sim.world.SCENES
         default="room",
-        help="the world: room (default), or grasp (a box by the right hand)",
+        help="the world: room (default), grasp (a box by the right hand), or obstacles "
+        "(the room with boxes the reference map does not have)",
     )
     sim.add_argument(
         "--end-effector",

@@ -2,18 +2,27 @@
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Any, Final
 
 import msgspec
 
-from ._base import MESSAGES, STRUCTS, CommandError, Lenient, Strict, quote
+from ._base import (
+    MESSAGES,
+    STRUCTS,
+    CommandError,
+    Lenient,
+    Strict,
+    check_finite_scalar,
+    quote,
+)
 from .catalog import Endpoint
 from .joints import JOINT_NAMES
 from .std import Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.9"
+CONTRACT_VERSION: Final = "1.10"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -208,6 +217,34 @@ class SimMotorDropout_Request(Strict):
         if not 0.0 < self.seconds <= 60.0:
             raise CommandError(
                 "out_of_range", f"must be in (0, 60] s, got {self.seconds}", "seconds"
+            )
+
+
+class SimPlaceObstacle_Request(Strict):
+    """``_sim/place_obstacle``: stand obstacle ``name`` on the floor at (``x``, ``y``) m
+    in the world (the reference map's ``map`` frame) turned by ``yaw`` rad, at once,
+    while the robot drives; ``park`` puts it away below the floor instead (the pose is
+    then ignored). The simulator checks the name and that it stands inside the room,
+    clear of the robot."""
+
+    name: str
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+    park: bool = False
+
+    def __post_init__(self) -> None:
+        if len(self.name) > 64:
+            raise CommandError(
+                "too_long",
+                f"an obstacle name has at most 64 characters, got {quote(self.name)}",
+                "name",
+            )
+        for field in ("x", "y", "yaw"):
+            check_finite_scalar(field, getattr(self, field))
+        if abs(self.yaw) > 2 * math.pi:
+            raise CommandError(
+                "out_of_range", f"must be in [-2 pi, 2 pi] rad, got {self.yaw}", "yaw"
             )
 
 

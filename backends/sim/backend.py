@@ -30,10 +30,11 @@ from gateway.robot.parts import Tool
 from gateway.robot.urdf import FrameTree
 from gateway.supervisor import atomic_write
 from schemas import JOINT_NAMES, CommandError
-from schemas.protocol import SimMotorDropout_Request, SimReply
+from schemas.protocol import SimMotorDropout_Request, SimPlaceObstacle_Request, SimReply
 
 from . import world
 from .cameras import Rig, SimCameras
+from .obstacles import Obstacles
 from .periphery import PROVIDES as PERIPHERY
 from .periphery import Periphery
 from .robot import MujocoRobot
@@ -95,6 +96,7 @@ class SimBackend(RobotCore):
         home = np.array([HOME[n] for n in JOINT_NAMES])
         self.robot = MujocoRobot(xml, HOME)
         self.periphery = Periphery(self.robot.model, self.robot.data, self.tools)
+        self.obstacles = Obstacles(self.robot.model, self.robot.data)
         super().__init__(
             self.robot,
             # the controller's model: the same robot, tools rigid on the wrists, base fixed
@@ -161,6 +163,7 @@ class SimBackend(RobotCore):
         return FrameTree(self.tools)
 
     def before_step(self, k: int, t: float) -> None:
+        self.obstacles.apply()
         if k % 2 == 0:  # hands, grippers and wheels are servoed at 500 Hz
             self.periphery.update(t, 2 * self.robot.dt)
 
@@ -168,12 +171,28 @@ class SimBackend(RobotCore):
         self.periphery.publish(k, t, self.hub)
 
     def sim_services(self) -> dict[str, tuple[type[msgspec.Struct], SimHandler]]:
-        return {"motor_dropout": (SimMotorDropout_Request, self._motor_dropout)}
+        return {
+            "motor_dropout": (SimMotorDropout_Request, self._motor_dropout),
+            "place_obstacle": (SimPlaceObstacle_Request, self._place_obstacle),
+        }
 
     def _motor_dropout(self, req: SimMotorDropout_Request) -> SimReply:
         self.controller.motor_dropout(JOINT_NAMES.index(req.joint), req.seconds)
         return SimReply(
             success=True, message=f"{req.joint} drops out of EtherCAT OP for {req.seconds:g} s"
+        )
+
+    def _place_obstacle(self, req: SimPlaceObstacle_Request) -> SimReply:
+        ob = self.obstacles
+        if req.park:
+            ob.check_name(req.name)
+            ob.park(req.name)
+            return SimReply(success=True, message=f"parked {req.name} below the floor")
+        ob.check(req.name, req.x, req.y, req.yaw, self.periphery.true_pose())
+        ob.place(req.name, req.x, req.y, req.yaw)
+        return SimReply(
+            success=True,
+            message=f"placed {req.name} at ({req.x:g}, {req.y:g}) m, yaw {req.yaw:g} rad",
         )
 
     def protective_stop(self, fault: Fault) -> None:

@@ -1,18 +1,27 @@
 """The worlds the robot lives in: a room with walls, a doorway, furniture, a table with
 objects to grasp and a charging dock.
 
-Scenes: ``room`` (the robot in the middle of the room, nothing within arm's reach) and
+Scenes: ``room`` (the robot in the middle of the room, nothing within arm's reach),
 ``grasp`` (the room, plus a slim stand, narrower than the box so fingers can close
-under it, with a box by the right hand). World
+under it, with a box by the right hand) and ``obstacles`` (the room with some of the
+OBSTACLES standing in it, things the reference map does not have). World
 geoms are in geom group 0 and the robot's in group 1, so the lidars see only the world.
 Walls are 2.5 m high; the room spans x in [-3, 5] m and y in [-3, 3] m.
+
+Every scene has the OBSTACLES, as mocap bodies (MuJoCo moves them at once, the physics
+does not push them; they collide with the robot and the lidars see them): parked below
+the floor, out of sight and touching nothing, unless the scene stands them in the room;
+``_sim/place_obstacle`` places, moves or parks one while the robot drives
+(:mod:`.obstacles`). Mocap bodies are not welded to the world, so the reference map
+(:mod:`.reference_map`) never has them.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Final
 
-SCENES: Final = ("room", "grasp")
+SCENES: Final = ("room", "grasp", "obstacles")
 
 #: Walls as (name, centre x, centre y, half length x, half length y).
 WALLS: Final = (
@@ -29,6 +38,54 @@ TABLE: Final = (1.8, 1.6, 0.4, 0.6, 0.75)  # centre x, y, half x, half y, height
 DOCK: Final = (-2.85, -2.0)  # the charger, against the back wall
 #: The grasp scene's box: centre (x, y, z) in m, half size, mass kg.
 GRASP_BOX: Final = ((0.35, -0.25, 0.90), 0.02, 0.1)
+#: The room's inside (x0, y0, x1, y1) in m, between the walls' faces.
+ROOM_INSIDE: Final = (-2.95, -2.95, 4.95, 2.95)
+#: Obstacles the map does not have: name -> (MuJoCo geom type, half sizes x, y, z in m;
+#: a cylinder's are radius, radius, half height).
+OBSTACLES: Final = {
+    "box_0": ("box", (0.2, 0.2, 0.3)),
+    "box_1": ("box", (0.2, 0.2, 0.3)),
+    "box_2": ("box", (0.2, 0.2, 0.3)),
+    "crate": ("box", (0.4, 0.2, 0.35)),
+    "pillar": ("cylinder", (0.1, 0.1, 0.6)),
+}
+#: Where a parked obstacle waits: below the floor (z = PARK_Z), seen by nothing.
+PARK_Z: Final = -5.0
+#: The obstacles the ``obstacles`` scene stands in the room: name -> (x, y, yaw). box_0
+#: is on the straight line from the start pose to the doorway; the way to the dock
+#: stays clear.
+SCENE_OBSTACLES: Final = {
+    "obstacles": {
+        "box_0": (1.6, 0.1, 0.0),
+        "box_1": (-1.4, 1.3, 0.3),
+        "crate": (4.0, 1.6, 0.0),
+        "pillar": (-0.4, 1.9, 0.0),
+    }
+}
+
+
+def obstacle_pose(scene: str, name: str) -> tuple[float, float, float]:
+    """Where ``name`` is when ``scene`` starts: (x, y, z) of its centre."""
+    _, (_, _, hz) = OBSTACLES[name]
+    placed = SCENE_OBSTACLES.get(scene, {}).get(name)
+    if placed is None:
+        return (0.0, 0.0, PARK_Z - 2 * hz)
+    return (placed[0], placed[1], hz)
+
+
+def _obstacles(scene: str) -> list[str]:
+    out = []
+    for name, (kind, (hx, hy, hz)) in OBSTACLES.items():
+        x, y, z = obstacle_pose(scene, name)
+        yaw = SCENE_OBSTACLES.get(scene, {}).get(name, (0.0, 0.0, 0.0))[2]
+        size = f"{hx:g} {hz:g}" if kind == "cylinder" else f"{hx:g} {hy:g} {hz:g}"
+        out.append(
+            f'    <body name="obstacle_{name}" mocap="true" pos="{x:g} {y:g} {z:g}" '
+            f'quat="{math.cos(yaw / 2):g} 0 0 {math.sin(yaw / 2):g}">\n'
+            f'      <geom name="{name}" type="{kind}" size="{size}" rgba="0.8 0.35 0.2 1" '
+            'contype="2" conaffinity="1"/>\n    </body>'
+        )
+    return out
 
 
 def _wall(name: str, x: float, y: float, hx: float, hy: float) -> str:
@@ -75,4 +132,5 @@ def scene(name: str = "room") -> str:
       <geom type="box" size="{half:g} {half:g} {half:g}" mass="{mass:g}"
             rgba="0.9 0.4 0.1 1" contype="2" conaffinity="3" friction="1.5 0.02 0.002"/>
     </body>""")
+    parts += _obstacles(name)
     return "\n".join(parts)
