@@ -98,6 +98,6 @@ class TransformStamped(Strict):
 
 @message("tf2_msgs/msg/TFMessage")
 class TFMessage(Strict):
-    """``/tf``: transforms of the frame tree (the gateway publishes ``map`` -> ``odom``)."""
+    """``/tf`` and ``/tf_static``: transforms of the frame tree."""
 
     transforms: list[TransformStamped] = msgspec.field(default_factory=list)

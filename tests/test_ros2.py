@@ -7,8 +7,6 @@ test run's own, so that runs side by side do not meet.
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -29,38 +27,8 @@ from std_srvs.srv import Empty, Trigger  # noqa: E402
 import schemas as S  # noqa: E402
 from gateway.client import connect  # noqa: E402
 
-from .conftest import ROOT, GatewayProcess, free_port  # noqa: E402
-
-
-class BridgeProcess:
-    def __init__(self, locator: str, log: Path) -> None:
-        self._log = log.open("w")
-        self.log_path = log
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "cli.main", "ros2-bridge", "--connect", locator],
-            cwd=ROOT,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-            stdout=self._log,
-            stderr=subprocess.STDOUT,
-        )
-
-    def wait_ready(self, timeout: float = 60) -> None:
-        deadline = time.monotonic() + timeout
-        while "endpoints bridged" not in self.log_path.read_text():
-            assert self.proc.poll() is None, self.log_path.read_text()
-            assert time.monotonic() < deadline, self.log_path.read_text()
-            time.sleep(0.05)
-
-    def stop(self) -> str:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._log.close()
-        return self.log_path.read_text()
+from .conftest import GatewayProcess, free_port  # noqa: E402
+from .ros2_helpers import BridgeProcess, call, expected_ros, ros_builtins, same, spin_until  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -88,26 +56,6 @@ def stack(
     finally:
         br.stop()
         gw.stop()
-
-
-def spin_until(node: Node, pred: Any, timeout: float = 20.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        rclpy.spin_once(node, timeout_sec=0.05)
-    return bool(pred())
-
-
-def call(node: Node, cls: Any, name: str, request: Any) -> Any:
-    client = node.create_client(cls, name)
-    try:
-        assert client.wait_for_service(timeout_sec=20), f"{name} is not served"
-        future = client.call_async(request)
-        assert spin_until(node, future.done), f"{name} did not answer"
-        return future.result()
-    finally:
-        node.destroy_client(client)
 
 
 def test_joint_feedback_and_control(ros: Node, stack: Any) -> None:
@@ -377,3 +325,66 @@ def test_robot_description_is_latched(ros: Node, stack: Any) -> None:
         assert got[0].data.startswith("<?xml") and '<joint name="LEFT_J1"' in got[0].data
     finally:
         ros.destroy_subscription(sub)
+
+
+def test_tf_and_tf_static_through_ros(ros: Node, stack: Any) -> None:
+    """/tf follows the gateway's tf field for field; /tf_static is latched (a late
+    subscriber gets the sensor frames) and sent once, not at the gateway's 1 Hz repeat."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from tf2_msgs.msg import TFMessage
+
+    gw, _ = stack
+    latched = QoSProfile(
+        depth=100,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+    on_ros: list[Any] = []
+    on_zenoh: list[Any] = []
+    zenoh_static: list[Any] = []
+    with connect(gw.locator) as robot:
+        subs = [
+            robot.node.session.declare_subscriber(
+                robot.node.key(name),
+                lambda s, into=into: into.append(msgspec.msgpack.decode(s.payload.to_bytes())),
+            )
+            for name, into in (("/tf", on_zenoh), ("/tf_static", zenoh_static))
+        ]
+        sub = ros.create_subscription(
+            TFMessage, "/tf", lambda m: on_ros.append(ros_builtins(m)), QoSProfile(depth=100)
+        )
+        static: list[Any] = []
+        late = ros.create_subscription(TFMessage, "/tf_static", static.append, latched)
+        try:
+
+            def stamp(m: Any) -> tuple[int, int]:
+                s = m["transforms"][0]["header"]["stamp"]
+                return (s["sec"], s["nanosec"])
+
+            def common() -> set[tuple[int, int]]:
+                return {stamp(m) for m in on_ros} & {stamp(m) for m in on_zenoh}
+
+            assert spin_until(ros, lambda: common() and static, timeout=30)
+            t = min(common())
+            via_ros = next(m for m in on_ros if stamp(m) == t)
+            via_zenoh = next(m for m in on_zenoh if stamp(m) == t)
+            assert same(via_ros, expected_ros(via_zenoh, S.TFMessage))
+            children = {x["child_frame_id"] for x in via_ros["transforms"]}
+            assert {"shank", "head", "left_flange", "base_footprint"} <= children
+
+            frames = {x["child_frame_id"]: x for x in ros_builtins(static[0])["transforms"]}
+            assert {"laser_forward_link", "imu_chassis_link", "left_ft"} <= frames.keys()
+            # the gateway repeats its static frames every second; ROS gets them once
+            n = len(zenoh_static)
+            assert spin_until(ros, lambda: len(zenoh_static) >= n + 2, timeout=10)
+            spin_until(ros, lambda: len(static) > 1, timeout=0.5)
+            assert len(static) == 1
+            last = {x["child_frame_id"]: x for x in zenoh_static[-1]["transforms"]}
+            for child, x in frames.items():
+                assert same(x["transform"], last[child]["transform"])
+                assert x["header"]["frame_id"] == last[child]["header"]["frame_id"]
+        finally:
+            ros.destroy_subscription(sub)
+            ros.destroy_subscription(late)
+            for z in subs:
+                z.undeclare()

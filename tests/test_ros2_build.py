@@ -57,11 +57,38 @@ def test_the_cli_says_what_is_missing(tmp_path: Path, capsys: pytest.CaptureFixt
     assert not (tmp_path / "lib").exists()  # nothing was built
 
 
-def test_status_of_an_empty_prefix(tmp_path: Path) -> None:
+def test_status_of_an_empty_prefix(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
     assert set(build.status(tmp_path).values()) == {"missing"}
 
 
+def test_a_standard_package_the_installed_ros_has_is_not_built(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """tf2_msgs from a ROS installation (another prefix) or a wheel (no stamp) is used as
+    it is; only the one this command built is rebuilt when stale."""
+    ros = tmp_path / "opt" / "ros"
+    (ros / "share" / "tf2_msgs").mkdir(parents=True)
+    (ros / "share" / "tf2_msgs" / "package.xml").write_text("<package/>")
+    venv = tmp_path / "venv"
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(ros))
+    assert build.status(venv)["tf2_msgs"] == "provided"
+    assert build.status(venv)["robot_interfaces"] == "missing"
+    monkeypatch.delenv("AMENT_PREFIX_PATH")
+    assert build.status(venv)["tf2_msgs"] == "missing"
+    (venv / "share" / "tf2_msgs").mkdir(parents=True)
+    (venv / "share" / "tf2_msgs" / "package.xml").write_text("<package/>")
+    assert build.status(venv)["tf2_msgs"] == "provided"  # a wheel's
+    (venv / "share" / "tf2_msgs" / build.STAMP).write_text("0" * 64)
+    assert build.status(venv)["tf2_msgs"] == "missing"  # ours, but its module is gone
+
+
 def test_installed_packages_are_current(ros2_interfaces: Path) -> None:
-    assert set(build.status(ros2_interfaces).values()) == {"current"}
+    state = build.status(ros2_interfaces)
+    assert set(state.values()) <= {"current", "provided"}
+    assert {state[p] for p in ("robot_interfaces", "nav_interfaces", "supervisor_interfaces")} == {
+        "current"
+    }
+    assert "tf2_msgs" in state  # built where the installed ROS lacks it
     assert ros2_interfaces == Path(sys.prefix).resolve()
     build.verify(ros2_interfaces)  # every type imports in a fresh interpreter

@@ -99,10 +99,11 @@ def test_ros_parser_reads_what_the_schemas_say(path: str) -> None:
 
 # the gateway's own types (robot_gateway/msg/...) have no ROS counterpart
 STANDARD = sorted(n for n in S.MESSAGES if n.split("/")[0] not in (*idl.PACKAGES, "robot_gateway"))
+#: standard types of packages no wheel provides: `rgw ros2-interfaces install` builds them
+BUILT = [n for n in STANDARD if n.split("/")[0] in idl.STANDARD_PACKAGES]
 
 
-@pytest.mark.parametrize("name", STANDARD)
-def test_standard_types_match_ros(name: str) -> None:
+def _same_fields(name: str) -> None:
     from gateway.ros2.convert import ros_class
 
     try:
@@ -111,6 +112,47 @@ def test_standard_types_match_ros(name: str) -> None:
         pytest.skip(f"{name.split('/')[0]} is not installed")
     ros_fields = cls.get_fields_and_field_types()
     assert [f.name for f in msgspec.structs.fields(S.MESSAGES[name])] == list(ros_fields)
+
+
+@pytest.mark.parametrize("name", [n for n in STANDARD if n not in BUILT])
+def test_standard_types_match_ros(name: str) -> None:
+    _same_fields(name)
+
+
+@pytest.mark.parametrize("name", BUILT)
+def test_built_standard_types_match_ros(name: str, ros2_interfaces: Path) -> None:
+    """tf2_msgs: built (where the installed ROS lacks it) with the robot's packages."""
+    _same_fields(name)
+
+
+def test_the_built_standard_packages_parse_as_ros_defines_them(tmp_path: Path) -> None:
+    for rel, text in idl.standard_files().items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    d = tmp_path / "tf2_msgs"
+    tf = parser.parse_message_file("tf2_msgs", str(d / "msg" / "TFMessage.msg"))
+    assert _fields(tf) == {"transforms": "geometry_msgs/TransformStamped[]"}
+    err = parser.parse_message_file("tf2_msgs", str(d / "msg" / "TF2Error.msg"))
+    assert _fields(err) == {"error": "uint8", "error_string": "string"}
+    assert {c.name: c.value for c in err.constants}["TIMEOUT_ERROR"] == 5
+    srv = parser.parse_service_file("tf2_msgs", str(d / "srv" / "FrameGraph.srv"))
+    assert _fields(srv.request) == {} and _fields(srv.response) == {"frame_yaml": "string"}
+    act = parser.parse_action_file("tf2_msgs", str(d / "action" / "LookupTransform.action"))
+    assert list(_fields(act.goal)) == [
+        "target_frame",
+        "source_frame",
+        "source_time",
+        "timeout",
+        "target_time",
+        "fixed_frame",
+        "advanced",
+    ]
+    assert _fields(act.result) == {
+        "transform": "geometry_msgs/TransformStamped",
+        "error": "tf2_msgs/TF2Error",
+    }
+    assert _fields(act.feedback) == {}
+    assert "<name>tf2_msgs</name>" in (d / "package.xml").read_text()
 
 
 def test_a_document_name_ros_forbids_is_mapped() -> None:

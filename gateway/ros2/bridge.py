@@ -5,7 +5,8 @@ directions (a ROS command reaches the gateway unchecked, so the gateway checks i
 refuses it exactly as it would a Zenoh one, on ``_gateway/events``); a ROS service call
 becomes a Zenoh query (a ``reply_err`` becomes ``success = false`` with the code and
 the reason in ``message``, where the response has those fields); an action goal becomes
-a Zenoh goal, with its feedback, cancel and result. ``/clock`` comes from the simulator.
+a Zenoh goal, with its feedback, cancel and result. ``/clock`` comes from the simulator;
+``/robot_description``, ``/tf`` and ``/tf_static`` from the gateway's frame tree.
 
 Endpoints whose interface package is not built here (``rgw ros2-interfaces install``)
 are listed at start-up with the reason and skipped; the rest are served.
@@ -13,8 +14,7 @@ are listed at start-up with the reason and skipped; the rest are served.
 Every ROS publisher is declared at start-up, so that ``ros2 topic list`` shows the whole
 robot; the Zenoh subscription behind it exists only while a ROS subscriber does (the
 publishers' subscription counts are polled every ``WATCH_PERIOD``), so a camera nobody
-watches in ROS is not rendered for the bridge. Each topic's decoder and converter are
-built once (:mod:`.convert`); a sample crosses as decode, one generated function, publish.
+watches in ROS is not rendered for the bridge (:mod:`.topics`).
 
 A refused service call (the gateway's ``reply_err``) becomes ``success = false`` with
 ``[code] reason`` in ``message`` where the ROS response has those fields (Trigger, the
@@ -23,7 +23,9 @@ defaults (SetProperty's ``request_id`` 0: no id was taken), and the bridge logs 
 reason.
 
 QoS: images, lidars, IMU and camera info are sensor data (best effort, depth 5); state,
-commands and the clock are reliable (depth 10).
+commands and the clock are reliable (depth 10); ``/tf`` is reliable with depth 100 and
+``/robot_description`` and ``/tf_static`` are latched (transient local, depth 1), as
+tf2_ros's broadcasters and robot_state_publisher make them.
 
 >>> with Bridge(["tcp/127.0.0.1:7447"]) as bridge:       # doctest: +SKIP
 ...     bridge.spin()
@@ -31,7 +33,6 @@ commands and the clock are reliable (depth 10).
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import threading
 import time
@@ -47,7 +48,7 @@ from rclpy.node import Node as RosNode
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from gateway.client import Robot, connect
-from gateway.transport import CODEC, ActionClient, GoalRejected, ServiceError, format_of
+from gateway.transport import CODEC, ActionClient, GoalRejected, ServiceError
 from gateway.transport.keys import gateway_key
 from schemas import (
     ACTIONS,
@@ -58,6 +59,7 @@ from schemas import (
     ActionType,
     Clock,
     String,
+    TFMessage,
 )
 from schemas import message_type as struct_of_topic
 
@@ -67,14 +69,19 @@ from .convert import (
     from_ros,
     from_ros_converter,
     ros_class,
-    ros_filler,
     to_ros,
     wire_view,
 )
+from .topics import LatchedTopic, LazyTopic
 
 log = logging.getLogger("robot_gateway.ros2")
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: What tf2_ros's broadcasters use: /tf reliable with depth 100, /tf_static latched.
+TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 #: Seconds between looks at the ROS subscription counts of the bridged topics.
 WATCH_PERIOD = 0.1
 
@@ -104,7 +111,8 @@ class Bridge:
         self.served: dict[str, str] = {}
         self.skipped: dict[str, str] = {}
         self._keep: list[Any] = []
-        self._lazy: list[_LazyTopic] = []
+        self._lazy: list[LazyTopic] = []
+        self._latched: list[LatchedTopic] = []
         self._stop = threading.Event()
         for ep in self.robot.info.endpoints:
             try:
@@ -113,7 +121,7 @@ class Bridge:
             except InterfaceMissing as e:
                 self.skipped[ep.name] = str(e)
         self._bridge_clock()
-        self._bridge_description()
+        self._bridge_frame_tree()
         if self.skipped:
             pkgs = sorted({why.split("'")[1] for why in self.skipped.values() if "'" in why})
             log.warning(
@@ -149,7 +157,7 @@ class Bridge:
     ) -> None:
         pub = self.node.create_publisher(cls, self.ros_name(name), qos)
         view = wire_view(struct)  # decoded without copies or second checks
-        self._lazy.append(_LazyTopic(self, name, pub, cls, view))
+        self._lazy.append(LazyTopic(self, name, pub, cls, view))
 
     def _topic_in(self, name: str, cls: Any, struct: type[msgspec.Struct], qos: QoSProfile) -> None:
         zpub = self.robot.node.publisher(name, "command")
@@ -277,34 +285,39 @@ class Bridge:
             return
         self._topic_out("/clock", cls, Clock, RELIABLE)
 
-    def _bridge_description(self) -> None:
-        """``/robot_description`` (std_msgs/String, latched: transient local, depth 1), as
-        robot_state_publisher gives it, from the gateway's ``_gateway/robot_description``.
-        ``/tf`` and ``/tf_static`` need tf2_msgs, which no wheel provides yet."""
+    def _bridge_frame_tree(self) -> None:
+        """The robot model and its frame tree, as robot_state_publisher gives them:
+
+        * ``/robot_description`` (std_msgs/String, latched) from the gateway's
+          ``_gateway/robot_description``;
+        * ``/tf`` (tf2_msgs/TFMessage, reliable, depth 100) from the gateway's ``tf``;
+        * ``/tf_static`` (latched: transient local, depth 1) from ``tf_static``, published
+          again only when a frame changes.
+
+        A backend without a robot model has none of them; without tf2_msgs (``rgw
+        ros2-interfaces install`` builds it) ``/tf`` and ``/tf_static`` are named as not
+        bridged."""
         try:
             cls = ros_class("std_msgs/msg/String")
             body = self.robot.node.query(
                 gateway_key("robot_description", self.robot.node.namespace), String, timeout=5.0
             )
         except Exception as e:  # no robot model on this backend, or no std_msgs
-            log.info("/robot_description: not published (%s)", e)
+            log.info("/robot_description, /tf, /tf_static: not published (%s)", e)
             return
-        latched = QoSProfile(
-            depth=1,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        )
-        pub = self.node.create_publisher(cls, self.ros_name("/robot_description"), latched)
+        pub = self.node.create_publisher(cls, self.ros_name("/robot_description"), LATCHED)
         pub.publish(cls(data=body.data))
         self._keep.append(pub)
         log.info("/robot_description: the URDF, latched (%d bytes)", len(body.data))
         try:
-            ros_class("tf2_msgs/msg/TFMessage")
-        except InterfaceMissing:
-            log.info(
-                "/tf, /tf_static: tf2_msgs is not installed here; the frame tree stays "
-                "on Zenoh (tf, tf_static)"
-            )
+            tf_cls = ros_class("tf2_msgs/msg/TFMessage")
+        except InterfaceMissing as e:
+            self.skipped["/tf"] = self.skipped["/tf_static"] = str(e)
+            return
+        self._topic_out("/tf", tf_cls, TFMessage, TF_QOS)
+        self._latched.append(
+            LatchedTopic(self, "/tf_static", tf_cls, TFMessage, LATCHED, _static_frames)
+        )
 
     # --- life ---------------------------------------------------------------------------
 
@@ -338,6 +351,8 @@ class Bridge:
         self._watcher.join(timeout=2)
         for topic in self._lazy:
             topic.stop()
+        for latched in self._latched:
+            latched.stop()
         for k in self._keep:
             try:
                 if hasattr(k, "undeclare"):
@@ -359,65 +374,10 @@ class Bridge:
         self.close()
 
 
-class _LazyTopic:
-    """A topic from the robot: its ROS publisher, and a Zenoh subscriber while needed."""
-
-    def __init__(
-        self,
-        bridge: Bridge,
-        name: str,
-        pub: Any,
-        cls: Any,
-        struct: type[msgspec.Struct],
-    ) -> None:
-        self.bridge, self.name, self.pub = bridge, name, pub
-        self.key = bridge.robot.node.key(name)
-        self.sub: Any = None
-        self.failed = 0
-        publish = pub.publish
-        decoders = {f: CODEC.decoder(struct, f) for f in ("msgpack", "json")}
-        fill = ros_filler(cls, struct)
-        # One ROS message per topic, filled in place: publish() serializes it before it
-        # returns, so the next sample may reuse it; a sample that finds it in use (Zenoh
-        # delivering from two threads at once) gets a message of its own.
-        reused = cls()
-        in_use = threading.Lock()
-
-        def on_sample(sample: Any) -> None:
-            body = sample.payload.to_bytes()
-            try:
-                msg = decoders[format_of(str(sample.encoding), body)].decode(body)
-                if in_use.acquire(blocking=False):
-                    try:
-                        publish(fill(reused, msg))
-                    finally:
-                        in_use.release()
-                else:
-                    publish(fill(cls(), msg))
-            except Exception:
-                if not self.failed:  # once, not at the topic's rate
-                    log.exception("%s: could not bridge a sample to ROS", name)
-                self.failed += 1
-
-        self._on_sample = on_sample
-        self._lock = threading.Lock()
-
-    def update(self) -> None:
-        wanted = self.pub.get_subscription_count() > 0
-        with self._lock:
-            if wanted and self.sub is None and not self.bridge._stop.is_set():
-                self.sub = self.bridge.robot.node.session.declare_subscriber(
-                    self.key, self._on_sample
-                )
-                log.debug("%s: a ROS subscriber appeared: subscribed on Zenoh", self.name)
-            elif not wanted and self.sub is not None:
-                self.sub.undeclare()
-                self.sub = None
-                log.debug("%s: no ROS subscriber left: unsubscribed on Zenoh", self.name)
-
-    def stop(self) -> None:
-        with self._lock:
-            if self.sub is not None:
-                with contextlib.suppress(Exception):  # Zenoh may be closing already
-                    self.sub.undeclare()
-                self.sub = None
+def _static_frames(msg: Any) -> tuple[Any, ...]:
+    """What a static frame tree says, stamps aside."""
+    out = []
+    for t in msg.transforms:
+        tr, r = t.transform.translation, t.transform.rotation
+        out.append((t.header.frame_id, t.child_frame_id, tr.x, tr.y, tr.z, r.x, r.y, r.z, r.w))
+    return tuple(out)

@@ -20,6 +20,12 @@ Two things the wheels need that a ROS installation has:
   (``sysconfig``'s include directory, ``numpy.get_include()``). The edit is idempotent and
   touches only directories that do not exist, so nothing that worked can break.
 
+Where the installed ROS lacks a standard package the gateway's topics need
+(``tf2_msgs``, for ``/tf`` and ``/tf_static``: no wheel provides it), ``install`` builds it
+the same way, under its standard name and layout (:data:`idl.STANDARD_PACKAGES`). A
+package found in the prefix without this command's stamp, or in another prefix of
+``AMENT_PREFIX_PATH`` (a ROS installation), is ``provided`` and left alone.
+
 Each package installed carries the hash of its generated sources
 (``share/<package>/robot_gateway.sha256``); ``install`` skips a package whose hash
 matches, so running it again is cheap. A lock file keeps two builds into the same prefix
@@ -129,12 +135,26 @@ def patch_exports(prefix: Path) -> list[Path]:
 
 
 def sources() -> dict[str, dict[str, str]]:
-    """The generated files of each package: package -> relative path -> text."""
-    out: dict[str, dict[str, str]] = {p: {} for p in idl.PACKAGES}
-    for rel, text in idl.files().items():
+    """The generated files of each package, the standard ones included: package ->
+    relative path -> text."""
+    out: dict[str, dict[str, str]] = {p: {} for p in (*idl.PACKAGES, *idl.STANDARD_PACKAGES)}
+    for rel, text in (idl.files() | idl.standard_files()).items():
         pkg, _, rest = rel.partition("/")
         out[pkg][rest] = text
     return out
+
+
+def provided(prefix: Path, package: str) -> bool:
+    """A standard package the installed ROS has: in ``prefix`` without this command's
+    stamp (a wheel), or in another prefix of ``AMENT_PREFIX_PATH`` (a ROS installation)."""
+    if package not in idl.STANDARD_PACKAGES:
+        return False
+    if (prefix / "share" / package / "package.xml").is_file():
+        return not (prefix / "share" / package / STAMP).is_file()
+    others = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return any(
+        p.resolve() != prefix and (p / "share" / package / "package.xml").is_file() for p in others
+    )
 
 
 def source_hash(files: dict[str, str]) -> str:
@@ -153,10 +173,14 @@ def installed_hash(prefix: Path, package: str) -> str:
 
 
 def status(prefix: Path | None = None) -> dict[str, str]:
-    """Per package: ``current``, ``stale`` (built from other sources) or ``missing``."""
+    """Per package: ``current``, ``stale`` (built from other sources), ``missing``, or
+    ``provided`` (a standard package the installed ROS has)."""
     prefix = Path(sys.prefix).resolve() if prefix is None else prefix.resolve()
     out = {}
     for pkg, files in sources().items():
+        if provided(prefix, pkg):
+            out[pkg] = "provided"
+            continue
         have = installed_hash(prefix, pkg)
         out[pkg] = "missing" if not have else "current" if have == source_hash(files) else "stale"
     return out
@@ -191,6 +215,9 @@ def install(
         if patched:
             say(f"pointed {len(patched)} wheel Export.cmake files at this Python's headers")
         for pkg, files in sources().items():
+            if provided(prefix, pkg):
+                say(f"{pkg}: provided by the installed ROS")
+                continue
             digest = source_hash(files)
             if not force and installed_hash(prefix, pkg) == digest:
                 say(f"{pkg}: current")
@@ -201,7 +228,7 @@ def install(
             _write_atomic(prefix / "share" / pkg / STAMP, digest + "\n")
             built.append(pkg)
     verify(prefix)
-    say(f"verified: every type of {', '.join(idl.PACKAGES)} imports in {prefix}")
+    say(f"verified: every type of {', '.join(sources())} imports in {prefix}")
     return built
 
 
@@ -274,7 +301,7 @@ def _check_types() -> int:
 
     bad = []
     n = 0
-    for rel, text in idl.files().items():
+    for rel, text in (idl.files() | idl.standard_files()).items():
         pkg, kind, *rest = rel.split("/")
         if kind not in ("msg", "srv", "action"):
             continue
@@ -292,7 +319,11 @@ def _check_types() -> int:
             parts = [cls.Goal, cls.Result, cls.Feedback]
         blocks = _strip(text).split("---")
         for part, block in zip(parts, blocks, strict=True):
-            want = [line.split()[1] for line in block.strip().splitlines() if line.strip()]
+            want = [
+                line.split()[1]
+                for line in block.strip().splitlines()
+                if line.strip() and "=" not in line  # constants are not fields
+            ]
             have = list(part.get_fields_and_field_types())
             if want != have:
                 bad.append(f"{pkg}/{kind}/{name}: fields {have}, expected {want}")
@@ -342,7 +373,7 @@ def run(args: argparse.Namespace) -> int:
     if args.action == "status":
         for pkg, state in status(args.prefix).items():
             print(f"{pkg}: {state}")
-        return 0 if set(status(args.prefix).values()) == {"current"} else 1
+        return 0 if set(status(args.prefix).values()) <= {"current", "provided"} else 1
     try:
         install(args.prefix, force=args.force, jobs=args.jobs)
     except BuildError as e:
