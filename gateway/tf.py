@@ -1,7 +1,7 @@
 """The frame tree on Zenoh: ``tf``, ``tf_static`` and ``_gateway/robot_description``.
 
-The gateway publishes, in tf2_msgs/TFMessage structure (``{transforms: [{header:
-{stamp, frame_id}, child_frame_id, transform: {translation, rotation}}]}``):
+The gateway publishes, as tf2_msgs/TFMessage (``schemas.TFMessage``: ``{transforms:
+[{header: {stamp, frame_id}, child_frame_id, transform: {translation, rotation}}]}``):
 
 * ``tf``: each movable joint's transform (parent link to child link), from the latest
   ``/feedback/joint`` and the hands' and grippers' states, and ``odom`` to
@@ -28,7 +28,17 @@ import msgspec
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from schemas import HAND_JOINTS, String, Time
+from schemas import (
+    HAND_JOINTS,
+    Header,
+    Quaternion,
+    String,
+    TFMessage,
+    Time,
+    Transform,
+    TransformStamped,
+    Vector3,
+)
 
 from .robot import parts
 from .robot.urdf import FrameTree, urdf
@@ -48,15 +58,16 @@ WATCHED: Final = frozenset(
 _HAND_SUFFIX: Final = {h[0]: h[1] for h in parts.HAND}
 
 
-def _tf(parent: str, child: str, stamp: Time, t: Any, q: Any) -> dict[str, Any]:
-    return {
-        "header": {"stamp": {"sec": stamp.sec, "nanosec": stamp.nanosec}, "frame_id": parent},
-        "child_frame_id": child,
-        "transform": {
-            "translation": {"x": float(t[0]), "y": float(t[1]), "z": float(t[2])},
-            "rotation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])},
-        },
-    }
+def _tf(parent: str, child: str, stamp: Time, t: Any, q: Any) -> TransformStamped:
+    """The pose of ``child`` in ``parent``: translation ``t`` (m), quaternion ``q`` (x y z w)."""
+    return TransformStamped(
+        header=Header(stamp=stamp, frame_id=parent),
+        child_frame_id=child,
+        transform=Transform(
+            translation=Vector3(x=float(t[0]), y=float(t[1]), z=float(t[2])),
+            rotation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+        ),
+    )
 
 
 class TfPublisher:
@@ -82,7 +93,7 @@ class TfPublisher:
         self._axes = np.array([j.axis for j in mv], dtype=float)
         self._revolute = np.array([j.kind == "revolute" for j in mv], dtype=float)
         self._enc = msgspec.msgpack.Encoder()
-        self._extra: dict[str, tuple[float, dict[str, Any]]] = {}
+        self._extra: dict[str, tuple[float, TransformStamped]] = {}
         self._extra_lock = threading.Lock()
         self._pub = node.publisher(TF, "state")
         self._static_pub = node.publisher(TF_STATIC, "state")
@@ -106,7 +117,7 @@ class TfPublisher:
         now = time.monotonic()
         with self._extra_lock:
             for t in msg.transforms:
-                self._extra[t.child_frame_id] = (now, msgspec.to_builtins(t))
+                self._extra[t.child_frame_id] = (now, t)
 
     # --- the thread ----------------------------------------------------------------------
 
@@ -118,20 +129,20 @@ class TfPublisher:
                 if k % every == 0:
                     self._static_pub.put_bytes(self._enc.encode(self.static()))
                 msg = self.moving()
-                if msg["transforms"]:
+                if msg.transforms:
                     self._pub.put_bytes(self._enc.encode(msg))
             except Exception:  # never let a bad message stop the tree
                 log.exception("tf: publishing the frame tree failed")
             k += 1
             self._stop.wait(self.period)
 
-    def static(self) -> dict[str, Any]:
+    def static(self) -> TFMessage:
         stamp = self.clock()
         out = []
         for j in self.tree.fixed:
             t, q = self.tree.transform(j, 0.0)
             out.append(_tf(j.parent, j.child, stamp, t, q))
-        return {"transforms": out}
+        return TFMessage(transforms=out)
 
     def positions(self) -> dict[str, float]:
         """Every movable joint's value from the latest states (0 where none came)."""
@@ -156,7 +167,7 @@ class TfPublisher:
                 q[j.name] = off + mult * q[lead]
         return q
 
-    def moving(self) -> dict[str, Any]:
+    def moving(self) -> TFMessage:
         js = self._latest.get("/feedback/joint")
         stamp = js.header.stamp if js is not None else self.clock()
         out = []
@@ -186,7 +197,7 @@ class TfPublisher:
                     del self._extra[child]  # its publisher stopped (localization ended)
                 else:
                     out.append(tf)
-        return {"transforms": out}
+        return TFMessage(transforms=out)
 
     def close(self) -> None:
         self._stop.set()

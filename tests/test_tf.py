@@ -16,7 +16,7 @@ import pinocchio as pin
 from backends.sim import SimBackend
 from gateway.client import connect
 from gateway.server import Gateway
-from schemas import JOINT_NAMES
+from schemas import JOINT_NAMES, TFMessage
 
 from .conftest import free_port, locator, wait_until
 
@@ -31,12 +31,17 @@ def test_tf_tf_static_and_the_robot_description(tmp_path: Path) -> None:
     ep = locator(free_port())
     backend = SimBackend(speed=1.0)
     got: dict[str, list[Any]] = {"tf": [], "tf_static": []}
+    typed: dict[str, list[TFMessage]] = {"tf": [], "tf_static": []}
     lock = threading.Lock()
 
     def on(key: str) -> Any:
         def f(sample: Any) -> None:
+            body = sample.payload.to_bytes()
             with lock:
-                got[key].append(msgspec.msgpack.decode(sample.payload.to_bytes()))
+                got[key].append(msgspec.msgpack.decode(body))
+                # the wire is tf2_msgs/TFMessage: it decodes as the schema's (unknown
+                # fields refused), and says nothing the schema does not
+                typed[key].append(msgspec.msgpack.decode(body, type=TFMessage))
 
         return f
 
@@ -53,6 +58,8 @@ def test_tf_tf_static_and_the_robot_description(tmp_path: Path) -> None:
 
     with lock:
         moving, static = got["tf"][-1]["transforms"], got["tf_static"][-1]["transforms"]
+        for key in got:
+            assert [msgspec.to_builtins(m) for m in typed[key]] == got[key]
         rates = [m["transforms"][0]["header"]["stamp"] for m in got["tf"][-20:]]
     edges = {t["child_frame_id"]: t for t in moving + static}
     children = {t["child_frame_id"] for t in moving}
