@@ -56,7 +56,9 @@ class Hub(Protocol):
 
     def tap(self, name: str, fn: Callable[[msgspec.Struct], None]) -> None:
         """Call ``fn(msg)`` with each message published on topic ``name``, in the
-        publisher's thread (keep it short: queue the message and return)."""
+        publisher's thread (keep it short: queue the message and return); on a command
+        topic (``/control/cmd_vel``), with each command a client sent that its provider
+        accepted (a provider driving the robot itself is not seen)."""
 
     def publish_clock(self, t: Time) -> None:
         """Publish simulation time on ``/clock`` (a backend whose ``clock`` is ``"sim"``

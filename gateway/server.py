@@ -218,6 +218,9 @@ class Gateway:
                 self._provider(e).on_command(e.name, msg)
             except CommandError as err:
                 self.report(e.name, err.code, str(err), err.field)
+                return
+            for fn in self._taps.get(e.name, ()):  # a client's command, once accepted
+                fn(msg)
 
         return handle
 

@@ -17,13 +17,18 @@ from pathlib import Path
 from gateway.provider import Provider
 
 
-def providers(map_dir: Path, state_file: Path | None) -> list[Provider]:
+def providers(
+    map_dir: Path, state_file: Path | None, base: Provider | None = None
+) -> list[Provider]:
     """The stack (``/feedback/chassis_pose``, ``/map``, ``/tf``; the supervisor's node
-    host) and its three service providers, sharing one state."""
+    host), its three service providers and the navigator (``/control/nav2_pose``, which
+    drives ``base``: the backend), sharing one state."""
     from .localization_node import LocalizationNode
     from .map_manager import MapManager
     from .mapping_node import MappingNode
+    from .navigator import Navigator
     from .stack import NavStack
 
     stack = NavStack(map_dir, state_file)
-    return [stack, MapManager(stack), MappingNode(stack), LocalizationNode(stack)]
+    nav = Navigator(stack, base)
+    return [stack, MapManager(stack), MappingNode(stack), LocalizationNode(stack), nav]

@@ -95,6 +95,11 @@ class NavStack(Provider):
         self._started = threading.Event()
         self._threads: list[threading.Thread] = []
         self.engine: EngineProcess | None = None
+        #: nodes other providers run here (``navigation``): name -> (start, stop), each
+        #: called with the mode's name and returning what it did, in words
+        self.extra_nodes: dict[str, tuple[Callable[[str], str], Callable[[str], str]]] = {}
+        #: the estimators' process's ``nav_*`` messages go here (:mod:`.navigator`)
+        self.on_nav: Callable[[tuple[Any, ...]], None] | None = None
         self._restore()
 
     # --- state that survives a restart ----------------------------------------------
@@ -128,7 +133,7 @@ class NavStack(Provider):
         super().start(hub)
         if self.loaded:
             self.load_time = hub.now()
-        self.engine = EngineProcess(self._on_estimate, self._on_map)
+        self.engine = EngineProcess(self._on_estimate, self._on_map, on_nav=self._on_nav)
         for name in (
             "/feedback/odom",
             "/imu/chassis/refined",
@@ -238,6 +243,10 @@ class NavStack(Provider):
         if key:
             self._poses[key] = (pose[0], pose[1], pose[2])
 
+    def _on_nav(self, msg: tuple[Any, ...]) -> None:
+        if self.on_nav is not None:
+            self.on_nav(msg)
+
     def _on_map(self, grid: GridMap) -> None:
         if self.mapping:
             self._built = grid
@@ -280,7 +289,7 @@ class NavStack(Provider):
     # --- nodes (the supervisor's) -----------------------------------------------------
 
     def hosts(self, node: str) -> bool:
-        return node in NODES
+        return node in NODES or node in self.extra_nodes
 
     def busy(self, node: str) -> str | None:
         if node == "mapping_node" and self.saving:
@@ -291,6 +300,8 @@ class NavStack(Provider):
         self._engine()
         with self._lock:
             self.running.add(node)
+            if node in self.extra_nodes:
+                return self.extra_nodes[node][0](mode)
             if node == "localization_node":
                 if self.loaded is None:
                     return (
@@ -303,6 +314,8 @@ class NavStack(Provider):
     def stop_node(self, node: str, mode: str) -> str:
         with self._lock:
             self.running.discard(node)
+            if node in self.extra_nodes:
+                return self.extra_nodes[node][1](mode)
             if node == "localization_node":
                 self._stop_estimators()
                 self.localizing = False

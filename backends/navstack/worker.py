@@ -39,9 +39,11 @@ class EngineError(Exception):
 
 def _child(inbox: Connection, outbox: Connection) -> None:
     from .engine import Engine
+    from .nav_engine import NavEngine
     from .scan import Scan
 
     eng = Engine()
+    nav = NavEngine(lambda *m: outbox.send(m))  # navigation beside the estimators (nav_engine.py)
     last_map = (-1, 0.0)
     outbox.send(("ready",))
     while True:
@@ -56,11 +58,14 @@ def _child(inbox: Connection, outbox: Connection) -> None:
             kind = m[0]
             if kind == "odom":
                 eng.on_odom(m[1], (m[2], m[3], m[4]))
+                nav.on_odom(m[1])
             elif kind == "gyro":
                 eng.on_gyro(m[1], m[2])
             elif kind == "scan" and newest[m[1]] == i:
                 _, frame, t, ranges, amin, inc, rmin, rmax = m
-                est = eng.on_scan(Scan.from_ranges(t, frame, ranges, amin, inc, rmin, rmax))
+                scan = Scan.from_ranges(t, frame, ranges, amin, inc, rmin, rmax)
+                est = eng.on_scan(scan)
+                nav.on_scan(eng, scan)
                 if est is not None:
                     outbox.send(
                         ("estimate", est.stamp, est.pose, est.covariance.tolist(), est.map_odom)
@@ -78,23 +83,29 @@ def _child(inbox: Connection, outbox: Connection) -> None:
             elif kind == "call":
                 _, cid, method, args = m
                 try:
-                    result = getattr(eng, method)(*args)
+                    if method.startswith("nav_"):
+                        result = getattr(nav, method)(eng, *args)
+                    else:
+                        result = getattr(eng, method)(*args)
                     outbox.send(("reply", cid, True, result))
                 except Exception as e:
                     outbox.send(("reply", cid, False, f"{type(e).__name__}: {e}"))
             elif kind == "quit":
                 return
+        nav.tick(eng)
 
 
 class EngineProcess:
-    """The parent's side. ``on_estimate(t, pose, cov, map_odom)`` and ``on_map(grid)``
-    run on the receiving thread."""
+    """The parent's side. ``on_estimate(t, pose, cov, map_odom)``, ``on_map(grid)`` and
+    ``on_nav(message)`` (the navigation's ``nav_*`` messages, :mod:`.nav_engine`) run on
+    the receiving thread."""
 
     def __init__(
         self,
         on_estimate: Callable[[float, Any, Any, Any], None],
         on_map: Callable[[Any], None],
         start_timeout: float = 60.0,
+        on_nav: Callable[[tuple[Any, ...]], None] | None = None,
     ) -> None:
         mine, theirs = socket.socketpair()
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
@@ -113,6 +124,7 @@ class EngineProcess:
         self._ids = itertools.count(1)
         self._on_estimate = on_estimate
         self._on_map = on_map
+        self.on_nav = on_nav
         self._ready = threading.Event()
         self._closed = False
         self._thread = threading.Thread(target=self._receive, name="navstack-recv", daemon=True)
@@ -139,6 +151,9 @@ class EngineProcess:
                     self._on_estimate(m[1], m[2], np.asarray(m[3]), m[4])
                 elif kind == "map":
                     self._on_map(m[1])
+                elif kind.startswith("nav_"):
+                    if self.on_nav is not None:
+                        self.on_nav(m)
                 elif kind == "reply":
                     ev, box = self._replies.pop(m[1], (None, None))
                     if ev is not None and box is not None:

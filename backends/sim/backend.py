@@ -154,7 +154,7 @@ class SimBackend(RobotCore):
                 atomic_write(sup, json.dumps({"startup_mode": AUTONOMOUS}).encode())
             atomic_write(marker, json.dumps({"map": "room"}).encode())
             log.info("first start: seeded %s with the reference map 'room'", map_dir)
-        return providers(map_dir, marker)
+        return providers(map_dir, marker, base=self)
 
     # --- the periphery in the core's loop ---------------------------------------------
 

@@ -1,0 +1,193 @@
+"""The local controller: Regulated Pure Pursuit on the base's (vx, wz).
+
+Nav2's RPP (Macenski et al., 2023): the carrot is the path's point ``L`` ahead of the
+point nearest the base, ``L = clip(lookahead_time |v|, min_lookahead, max_lookahead)``
+(the goal itself near the end); in the base frame at (x, y) its curvature is
+``k = 2 y / L^2``, and the base runs at ``v`` along it, ``wz = v k``. The speed is
+**regulated**: scaled down on tight curves (by ``r / regulated_linear_scaling_min_radius``
+for a turning radius ``r`` below it), near obstacles (by the clearance over
+``cost_scaling_dist``), and on the approach to the goal (by the distance over
+``approach_velocity_scaling_dist``, not below ``min_approach_linear_velocity``). When the
+carrot is more than ``rotate_to_heading_min_angle`` off the heading, the base turns in
+place first; at the goal's position it turns in place to the goal's yaw. Commands are
+ramped to ``max_linear_accel`` / ``max_angular_accel`` so the torso never shakes.
+
+Before a command goes out its arc is checked: the base's outline along the arc it
+would drive for ``max_allowed_time_to_collision`` (or its braking distance, whichever is
+longer) must be clear on the costmap, or :meth:`Controller.step` says ``blocked`` and
+stops (the navigator then replans or recovers).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from .costmap import Costmap
+from .distance_field import F64
+from .se2 import Pose2, wrap
+
+Outcome = Literal["driving", "rotating", "arrived", "blocked"]
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Nav2 RPP's names (docs/navigation.md)."""
+
+    desired_linear_vel: float = 0.5
+    lookahead_time: float = 1.5
+    min_lookahead_dist: float = 0.35
+    max_lookahead_dist: float = 0.9
+    rotate_to_heading_angular_vel: float = 0.6
+    rotate_to_heading_min_angle: float = 0.6
+    max_angular_vel: float = 0.8
+    max_linear_accel: float = 0.4
+    max_angular_accel: float = 1.0
+    regulated_linear_scaling_min_radius: float = 0.9
+    min_linear_vel: float = 0.08
+    approach_velocity_scaling_dist: float = 0.5
+    min_approach_linear_velocity: float = 0.04
+    cost_scaling_dist: float = 0.35
+    max_allowed_time_to_collision: float = 1.0
+    xy_goal_tolerance: float = 0.04
+    yaw_goal_tolerance: float = 0.04
+
+    def __post_init__(self) -> None:
+        for name in ("desired_linear_vel", "lookahead_time", "min_lookahead_dist"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.max_lookahead_dist < self.min_lookahead_dist:
+            raise ValueError("max_lookahead_dist must be >= min_lookahead_dist")
+
+
+class Controller:
+    """Follows one path at a time; :meth:`step` is called at the control rate."""
+
+    def __init__(self, params: ControllerParams | None = None) -> None:
+        self.params = params or ControllerParams()
+        self.path: F64 = np.zeros((0, 2))
+        self.goal_yaw = 0.0
+        self.cmd = (0.0, 0.0)
+        self._near = 0
+        self._final_turn = False
+
+    def set_path(self, path: F64, goal_yaw: float) -> None:
+        self.path = np.asarray(path, np.float64)
+        self.goal_yaw = goal_yaw
+        self._near = 0
+
+    def reset(self) -> None:
+        self.cmd = (0.0, 0.0)
+        self._final_turn = False
+
+    def remaining(self, pose: Pose2) -> float:
+        """Distance (m) along the path from the point nearest the base to the end."""
+        p = self.path[self._near :]
+        if len(p) == 0:
+            return 0.0
+        seg = np.hypot(*np.diff(p, axis=0).T).sum() if len(p) > 1 else 0.0
+        return float(seg + math.hypot(p[0, 0] - pose[0], p[0, 1] - pose[1]))
+
+    def step(self, pose: Pose2, dt: float, cm: Costmap) -> tuple[tuple[float, float], Outcome]:
+        """The command (vx, wz) for the next ``dt`` seconds and what the base is doing."""
+        pr = self.params
+        x, y, yaw = pose
+        goal = self.path[-1]
+        dist_goal = math.hypot(goal[0] - x, goal[1] - y)
+        if self._final_turn or dist_goal < pr.xy_goal_tolerance:
+            self._final_turn = True
+            err = wrap(self.goal_yaw - yaw)
+            if abs(err) < pr.yaw_goal_tolerance:
+                self.cmd = self._ramp(0.0, 0.0, dt)
+                done = abs(self.cmd[0]) < 1e-3 and abs(self.cmd[1]) < 1e-3
+                return self.cmd, "arrived" if done else "rotating"
+            return self._turn(err, dt, cm, pose), "rotating"
+        # the carrot
+        d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
+        lo = self._near
+        window = d[lo : lo + 40]
+        self._near = lo + int(np.argmin(window))
+        v_now = abs(self.cmd[0])
+        look = float(
+            np.clip(pr.lookahead_time * v_now, pr.min_lookahead_dist, pr.max_lookahead_dist)
+        )
+        ahead = np.flatnonzero(d[self._near :] >= look)
+        carrot = self.path[self._near + ahead[0]] if len(ahead) else goal
+        c, s = math.cos(yaw), math.sin(yaw)
+        dx, dy = carrot[0] - x, carrot[1] - y
+        lx, ly = c * dx + s * dy, -s * dx + c * dy
+        angle = math.atan2(ly, lx)
+        if abs(angle) > pr.rotate_to_heading_min_angle and dist_goal > 2 * pr.xy_goal_tolerance:
+            if abs(self.cmd[0]) > 0.02:  # brake before turning on the spot
+                self.cmd = self._ramp(0.0, self.cmd[1], dt)
+                return self.cmd, "rotating"
+            return self._turn(angle, dt, cm, pose), "rotating"
+        l2 = max(lx * lx + ly * ly, 1e-6)
+        k = 2.0 * ly / l2
+        v = pr.desired_linear_vel
+        if abs(k) > 1e-6 and 1.0 / abs(k) < pr.regulated_linear_scaling_min_radius:
+            v *= max((1.0 / abs(k)) / pr.regulated_linear_scaling_min_radius, 0.2)
+        clear = float(cm.clearance(np.array([[x, y]]))[0]) - cm.params.robot_radius
+        if clear < pr.cost_scaling_dist:
+            v *= max(clear / pr.cost_scaling_dist, 0.3)
+        v = max(v, pr.min_linear_vel)
+        if dist_goal < pr.approach_velocity_scaling_dist:
+            v = min(
+                v,
+                max(
+                    v * dist_goal / pr.approach_velocity_scaling_dist,
+                    pr.min_approach_linear_velocity,
+                ),
+            )
+        if lx < 0:  # the goal is just behind (an overshoot): back onto it
+            v = -min(v, pr.min_approach_linear_velocity)
+        w = float(np.clip(v * k, -pr.max_angular_vel, pr.max_angular_vel))
+        if abs(v * k) > pr.max_angular_vel:
+            v = w / k
+        cmd = self._ramp(v, w, dt)
+        if not self._arc_clear(pose, cmd, cm):
+            self.cmd = self._ramp(0.0, 0.0, dt, brake=True)
+            return self.cmd, "blocked"
+        self.cmd = cmd
+        return cmd, "driving"
+
+    def _turn(self, err: float, dt: float, cm: Costmap, pose: Pose2) -> tuple[float, float]:
+        pr = self.params
+        # slow down towards the heading: w^2 <= 2 a |err|
+        w_max = min(
+            pr.rotate_to_heading_angular_vel, math.sqrt(2 * pr.max_angular_accel * 0.6 * abs(err))
+        )
+        w = math.copysign(max(w_max, 0.05), err)
+        cmd = self._ramp(0.0, w, dt)
+        self.cmd = cmd if self._arc_clear(pose, cmd, cm) else self._ramp(0.0, 0.0, dt, True)
+        return self.cmd
+
+    def _ramp(self, v: float, w: float, dt: float, brake: bool = False) -> tuple[float, float]:
+        pr = self.params
+        k = 2.0 if brake else 1.0
+        dv, dw = k * pr.max_linear_accel * dt, k * pr.max_angular_accel * dt
+        v0, w0 = self.cmd
+        return (v0 + float(np.clip(v - v0, -dv, dv)), w0 + float(np.clip(w - w0, -dw, dw)))
+
+    def _arc_clear(self, pose: Pose2, cmd: tuple[float, float], cm: Costmap) -> bool:
+        """Whether the outline stays clear along the arc ``cmd`` drives (integrated in
+        steps of half a cell), or for a turn on the spot over the next 0.5 rad."""
+        v, w = cmd
+        pr = self.params
+        if abs(v) < 1e-3:
+            if abs(w) < 1e-3:
+                return True
+            th = pose[2] + math.copysign(1.0, w) * np.linspace(0.05, 0.5, 10, dtype=np.float64)
+            poses = np.stack([np.full(10, pose[0]), np.full(10, pose[1]), th], 1)
+            return bool(cm.footprint_clear(poses, padding=0.0).all())
+        brake = v * v / (2 * pr.max_linear_accel)
+        length = max(abs(v) * pr.max_allowed_time_to_collision, brake + 0.05)
+        n = max(2, math.ceil(length / (0.5 * cm.resolution)))
+        dt = length / abs(v) / n
+        th = pose[2] + w * dt * np.arange(1, n + 1, dtype=np.float64)
+        xs = pose[0] + np.cumsum(v * dt * np.cos(th))
+        ys = pose[1] + np.cumsum(v * dt * np.sin(th))
+        return bool(cm.footprint_clear(np.stack([xs, ys, th], 1)).all())

@@ -1,0 +1,167 @@
+"""One navigation goal's life: plan, follow, replan when blocked, recover, end.
+
+A small version of Nav2's default behaviour tree (``navigate_to_pose``): plan with the
+:class:`~.planner.GlobalPlanner`, follow with the :class:`~.controller.Controller`;
+when the obstacle layer changes and the path ahead (``blocked_lookahead`` m) crosses a
+lethal cell, or the controller's arc check says ``blocked``, replan at once; when no
+plan helps, run the :class:`~.recoveries.Recoveries` (stop and wait, back up) and
+replan after each; the goal fails when they are used up, or when the base made less
+than ``progress_dist`` of progress in ``progress_timeout`` s (Nav2's progress checker).
+:meth:`NavTask.tick` is called at the control rate with the base's pose in ``map``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .controller import Controller
+from .costmap import Costmap
+from .distance_field import F64
+from .planner import GlobalPlanner, PlanError
+from .recoveries import BackUp, Recoveries, Wait
+from .se2 import Pose2
+
+
+@dataclass(frozen=True)
+class TaskParams:
+    blocked_lookahead: float = 2.5
+    progress_dist: float = 0.2
+    progress_timeout: float = 15.0
+    #: replan this long after a plan at most while the arc stays blocked (s)
+    blocked_patience: float = 1.0
+
+
+@dataclass
+class Tick:
+    cmd: tuple[float, float]
+    state: str  # planning, driving, recovering, reached, failed
+    distance: float
+    reason: str = ""
+    path: F64 | None = field(default=None)  # a new path, when it changed
+
+
+class NavTask:
+    def __init__(
+        self,
+        goal_id: int,
+        goal: Pose2,
+        costmap: Costmap,
+        planner: GlobalPlanner | None = None,
+        controller: Controller | None = None,
+        recoveries: Recoveries | None = None,
+        params: TaskParams | None = None,
+    ) -> None:
+        self.goal_id = goal_id
+        self.goal = goal
+        self.cm = costmap
+        self.planner = planner or GlobalPlanner()
+        self.ctl = controller or Controller()
+        self.rec = recoveries or Recoveries()
+        self.params = params or TaskParams()
+        self.state = "planning"
+        self.path: F64 = np.zeros((0, 2))
+        self.behaviour: Wait | BackUp | None = None
+        self._blocked_since: float | None = None
+        self._progress = (0.0, math.inf)  # (t, distance remaining) of the last progress
+        self.reason = ""
+
+    def plan(self, pose: Pose2, t: float = 0.0) -> F64:
+        """The first plan (raises :class:`PlanError`); the task then drives."""
+        self._set_path(self.planner.plan(self.cm, pose[:2], self.goal[:2]))
+        self.state = "driving"
+        self._progress = (t, self.ctl.remaining(pose))
+        return self.path
+
+    def _set_path(self, path: F64) -> None:
+        self.path = path
+        self.ctl.set_path(path, self.goal[2])
+
+    def _path_blocked(self) -> bool:
+        p = self.path[self.ctl._near :]
+        if len(p) == 0:
+            return False
+        n = min(len(p), math.ceil(self.params.blocked_lookahead / 0.05))
+        c = np.floor((p[:n] - np.asarray(self.cm.origin)) / self.cm.resolution).astype(np.intp)
+        h, w = self.cm.shape
+        c[:, 0] = np.clip(c[:, 0], 0, w - 1)
+        c[:, 1] = np.clip(c[:, 1], 0, h - 1)
+        lethal = self.cm.lethal[c[:, 1], c[:, 0]]
+        # the first cells may be lethal when the base stands close to something
+        return bool(lethal[3:].any())
+
+    def _replan(self, pose: Pose2) -> F64 | None:
+        try:
+            path = self.planner.plan(self.cm, pose[:2], self.goal[:2])
+        except PlanError as e:
+            self.reason = str(e)
+            return None
+        self._set_path(path)
+        return path
+
+    def tick(self, t: float, pose: Pose2, dt: float, costmap_changed: bool) -> Tick:
+        if self.state in ("reached", "failed"):
+            return Tick((0.0, 0.0), self.state, 0.0, self.reason)
+        new_path: F64 | None = None
+        remaining = self.ctl.remaining(pose)
+        if remaining < self._progress[1] - self.params.progress_dist or self.ctl._final_turn:
+            self._progress = (t, remaining)
+        elif t - self._progress[0] > self.params.progress_timeout:
+            return self._fail(
+                f"no progress: less than {self.params.progress_dist} m in "
+                f"{self.params.progress_timeout:g} s"
+            )
+        if self.state == "driving":
+            if costmap_changed and self._path_blocked():
+                new_path = self._replan(pose)
+                if new_path is None:
+                    return self._recover(pose, dt, remaining)
+            cmd, out = self.ctl.step(pose, dt, self.cm)
+            if out == "arrived":
+                self.state = "reached"
+                return Tick((0.0, 0.0), "reached", 0.0, "", new_path)
+            if out == "blocked":
+                if self._blocked_since is None:
+                    self._blocked_since = t
+                    new_path = self._replan(pose) if new_path is None else new_path
+                    if new_path is None:
+                        return self._recover(pose, dt, remaining)
+                elif t - self._blocked_since > self.params.blocked_patience:
+                    self._blocked_since = None
+                    self.reason = "the way ahead is blocked"
+                    return self._recover(pose, dt, remaining)
+            else:
+                self._blocked_since = None
+            return Tick(cmd, "driving", remaining, "", new_path)
+        return self._recover(pose, dt, remaining)
+
+    def _recover(self, pose: Pose2, dt: float, remaining: float) -> Tick:
+        if self.state != "recovering":
+            self.state = "recovering"
+            self.behaviour = None
+        if self.behaviour is None:
+            self.behaviour = self.rec.next(self.ctl.cmd)
+            if self.behaviour is None:
+                return self._fail(
+                    f"blocked: no clear path after {self.rec.rounds} rounds of stop, back up "
+                    f"and replan ({self.reason})"
+                )
+        cmd, done = self.behaviour.step(pose, dt, self.cm)
+        self.ctl.cmd = cmd
+        reason = f"{self.behaviour.name} ({self.reason})"
+        if done:
+            self.behaviour = None
+            path = self._replan(pose)
+            if path is not None and not self._path_blocked():
+                self.state = "driving"
+                self._blocked_since = None
+                self.ctl.reset()
+                return Tick((0.0, 0.0), "driving", self.ctl.remaining(pose), "", path)
+        return Tick(cmd, "recovering", remaining, reason)
+
+    def _fail(self, reason: str) -> Tick:
+        self.state = "failed"
+        self.reason = reason
+        return Tick((0.0, 0.0), "failed", 0.0, reason)

@@ -1,0 +1,281 @@
+"""``/control/nav2_pose`` and the navigator API: goals in ``map``, driven on the base.
+
+:class:`Navigator` is the provider of ``/control/nav2_pose`` and the host of the
+``navigation`` node (AUTONOMOUS mode, ruling 11). The planning and the control run in
+the estimators' process (:mod:`.nav_engine`); here a goal is checked, handed over, and
+what comes back is applied: each tick's (vx, wz) goes to the base through the backend's
+own command interface (``Backend.on_command``, not over Zenoh, so it is never taken for
+a client's command), each state to ``_gateway/navigation`` through one shared
+:class:`~.goal_status.GoalStatus`, each new path to ``_gateway/navigation/path``.
+
+A newer goal, from any source, replaces the running one (it ends ``canceled``); a
+``/control/cmd_vel`` or ``/control/omni_chassis`` command from a client cancels it
+(ruling 16), and so does leaving AUTONOMOUS. Other providers in the same process (auto
+charging) drive through :meth:`Navigator.go_to` and :meth:`Navigator.cancel`, and may
+report their own phases through :attr:`Navigator.status`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, Final
+
+from gateway.provider import Hub, Provider
+from schemas import (
+    NAV_TERMINAL,
+    CommandError,
+    Header,
+    NavigationStatus,
+    Path,
+    Point,
+    Pose,
+    PoseStamped,
+    Quaternion,
+    Time,
+    Twist,
+    Vector3,
+)
+
+from .goal_status import PATH, STATUS, GoalStatus
+from .se2 import Pose2, yaw_of_quaternion
+from .stack import NavError, NavStack
+from .worker import EngineError
+
+log = logging.getLogger("robot_gateway.navstack")
+
+GOAL: Final = "/control/nav2_pose"
+NODE: Final = "navigation"
+BASE_COMMANDS: Final = ("/control/cmd_vel", "/control/omni_chassis")
+#: on_done(goal_id, state, reason): state "reached", "failed" or "canceled"
+OnDone = Callable[[int, str, str], None]
+
+
+def _yaw_q(yaw: float) -> Quaternion:
+    return Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+
+
+def pose_stamped(pose: Pose2, stamp: Time | None = None) -> PoseStamped:
+    return PoseStamped(
+        header=Header(stamp=stamp or Time(), frame_id="map"),
+        pose=Pose(position=Point(x=pose[0], y=pose[1]), orientation=_yaw_q(pose[2])),
+    )
+
+
+def planar(p: Pose) -> Pose2:
+    q = p.orientation
+    n = math.sqrt(q.x**2 + q.y**2 + q.z**2 + q.w**2) or 1.0
+    return (p.position.x, p.position.y, yaw_of_quaternion(q.x / n, q.y / n, q.z / n, q.w / n))
+
+
+class _Active:
+    def __init__(self, goal_id: int, on_done: OnDone | None, finish: bool) -> None:
+        self.goal_id = goal_id
+        self.on_done = on_done
+        self.finish = finish
+
+
+class Navigator(Provider):
+    """Goals in ``map`` for the base (see the module). ``base`` is the backend whose
+    ``on_command`` drives the robot."""
+
+    provides = frozenset({GOAL})
+    extra_topics = ((STATUS, "state"), (PATH, "state"))
+
+    def __init__(self, stack: NavStack, base: Provider | None) -> None:
+        self.stack = stack
+        self.base = base
+        self.status: GoalStatus | None = None
+        self._active: _Active | None = None
+        self._lock = threading.Lock()
+        stack.extra_nodes[NODE] = (self._start_node, self._stop_node)
+        stack.on_nav = self._on_nav
+
+    # --- life -------------------------------------------------------------------------
+
+    def start(self, hub: Hub) -> None:
+        super().start(hub)
+        self.status = GoalStatus(hub)
+        self.status.start()
+        for name in BASE_COMMANDS:
+            hub.tap(name, self._client_drives(name))
+
+    def stop(self) -> None:
+        if self.status is not None:
+            self.status.stop()
+
+    def available(self, name: str) -> bool:
+        return NODE in self.stack.running
+
+    def _start_node(self, mode: str) -> str:
+        return "started navigation (/control/nav2_pose)"
+
+    def _stop_node(self, mode: str) -> str:
+        gid = self.cancel(f"navigation stopped (the mode changed to {mode})")
+        return "stopped navigation" + (f"; goal {gid} canceled" if gid else "")
+
+    # --- the topic --------------------------------------------------------------------
+
+    def on_command(self, name: str, msg: Any) -> None:
+        if name != GOAL:
+            super().on_command(name, msg)
+            return
+        self.stack.require(NODE, name)
+        try:
+            self.go_to(msg, source="nav2_pose")
+        except NavError as e:
+            raise CommandError("not_ready", str(e)) from e
+
+    # --- the API ----------------------------------------------------------------------
+
+    def go_to(
+        self,
+        pose: Pose2 | Pose | PoseStamped,
+        source: str = "nav2_pose",
+        goal_stamp: Time | None = None,
+        on_done: OnDone | None = None,
+        finish: bool = True,
+    ) -> int:
+        """Drive the base to ``pose`` in ``map``: a planned path around the map's and
+        the lidars' obstacles, a final turn to its yaw. Returns the goal's id.
+
+        ``pose`` is ``(x, y, yaw)``, a Pose or a PoseStamped (whose stamp is the
+        ``goal_stamp`` unless one is given). ``source`` is what
+        ``_gateway/navigation`` names (``nav2_pose``, ``ctrl_pose``, ``auto_charing``).
+        A goal already running, whatever its source, ends ``canceled`` first. The
+        status is published as the goal runs; ``on_done(goal_id, state, reason)`` is
+        called once when it ends: ``reached``, ``failed`` (no path, blocked after the
+        recoveries, no progress: ``reason`` says which) or ``canceled`` (by a newer
+        goal, :meth:`cancel`, a client's cmd_vel, a mode change). With ``finish=False``
+        reaching the pose calls ``on_done(goal_id, "reached", "")`` but leaves the goal
+        running (state ``driving``), for a caller that goes on with it (docking) and
+        ends it with ``status.finish(goal_id, ...)``.
+
+        Raises :class:`~.stack.NavError` (nothing starts) when navigation does not run
+        (a mode other than AUTONOMOUS) or the robot is not localized. A goal it cannot
+        plan for (outside the map, in an obstacle, enclosed) is not raised: it ends
+        ``failed`` with the reason before this returns.
+        """
+        status = self.status
+        if status is None:
+            raise NavError("the navigator has not started")
+        if NODE not in self.stack.running:
+            raise NavError("navigation is not running: it runs in AUTONOMOUS mode")
+        grid = self.stack.loaded_grid
+        if not self.stack.localizing or grid is None:
+            raise NavError("localization is not running: start it with start_localization")
+        if isinstance(pose, PoseStamped):
+            goal = pose if goal_stamp is None else pose_stamped(planar(pose.pose), goal_stamp)
+            target = planar(pose.pose)
+        elif isinstance(pose, Pose):
+            target = planar(pose)
+            goal = pose_stamped(target, goal_stamp)
+        else:
+            target = (float(pose[0]), float(pose[1]), float(pose[2]))
+            goal = pose_stamped(target, goal_stamp)
+        gid = status.begin(source, goal, "planning", on_cancel=self._on_cancel)
+        with self._lock:
+            self._active = _Active(gid, on_done, finish)
+        try:
+            path = self.stack._engine().call(
+                "nav_goal", gid, target, grid, (self.stack.loaded, id(grid)), timeout=10.0
+            )
+        except (EngineError, NavError) as e:
+            self._end(gid, "failed", str(e).removeprefix("PlanError: "))
+            return gid
+        self._publish_path([(float(x), float(y)) for x, y in path])
+        status.update(gid, "driving")
+        return gid
+
+    def cancel(self, reason: str = "canceled") -> int | None:
+        """Cancel the running goal, whatever its source: the base stops (within its
+        acceleration limits), the goal ends ``canceled`` with ``reason``. Returns its
+        id, None when no goal ran."""
+        return self.status.cancel(reason) if self.status is not None else None
+
+    def wait(self, goal_id: int, timeout: float) -> NavigationStatus | None:
+        """Block until goal ``goal_id`` ends (or is replaced): its last status, None when
+        ``timeout`` s passed first."""
+        assert self.status is not None
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            s = self.status.current
+            if s.goal_id != goal_id or s.state in NAV_TERMINAL:
+                return s
+            time.sleep(0.02)
+        return None
+
+    # --- what comes back --------------------------------------------------------------
+
+    def _on_cancel(self, reason: str) -> None:
+        with self._lock:
+            a, self._active = self._active, None
+        if a is None:
+            return
+        eng = self.stack.engine
+        if eng is not None:  # fire and forget: the reply (id 0) is dropped
+            eng.send("call", 0, "nav_cancel", (a.goal_id,))
+        if not reason.startswith("a client's"):
+            self._drive(0.0, 0.0)  # a client's own command takes over instead
+        if a.on_done is not None:
+            a.on_done(a.goal_id, "canceled", reason)
+
+    def _end(self, gid: int, state: str, reason: str) -> None:
+        with self._lock:
+            a = self._active
+            if a is None or a.goal_id != gid:
+                return
+            self._active = None
+        self._drive(0.0, 0.0)
+        if self.status is not None and (a.finish or state != "reached"):
+            self.status.finish(gid, state, reason)
+        if a.on_done is not None:
+            a.on_done(gid, state, reason)
+
+    def _on_nav(self, m: tuple[Any, ...]) -> None:
+        kind, gid = m[0], m[1]
+        a = self._active
+        if a is None or a.goal_id != gid or self.status is None:
+            return
+        if kind == "nav_cmd":
+            self._drive(m[2], m[3])
+        elif kind == "nav_path":
+            self._publish_path(m[2])
+        elif kind == "nav_state":
+            state, dist, reason = m[2], m[3], m[4]
+            if state in NAV_TERMINAL:
+                self._end(gid, state, reason)
+            else:
+                self.status.update(gid, state, dist, reason)
+
+    def _drive(self, vx: float, wz: float) -> None:
+        if self.base is None:
+            return
+        try:
+            self.base.on_command(
+                "/control/cmd_vel", Twist(linear=Vector3(x=vx), angular=Vector3(z=wz))
+            )
+        except CommandError as e:  # a protective stop: the goal cannot go on
+            a = self._active
+            if a is not None:
+                self._end(a.goal_id, "failed", str(e))
+
+    def _publish_path(self, pts: Sequence[Sequence[float]]) -> None:
+        stamp = self.hub.now()
+        poses = []
+        for i, (x, y) in enumerate(pts):
+            j = min(i + 1, len(pts) - 1)
+            k = max(j - 1, 0)
+            yaw = float(math.atan2(pts[j][1] - pts[k][1], pts[j][0] - pts[k][0]))
+            poses.append(pose_stamped((float(x), float(y), yaw), stamp))
+        self.hub.publish(PATH, Path(header=Header(stamp=stamp, frame_id="map"), poses=poses))
+
+    def _client_drives(self, name: str) -> Callable[[Any], None]:
+        def tap(msg: Any) -> None:
+            if self.status is not None and self.status.running():
+                self.status.cancel(f"a client's {name} command took over (ruling 16)")
+
+        return tap

@@ -1,0 +1,263 @@
+"""/control/nav2_pose end to end, through a real gateway on Zenoh and the real physics:
+a goal beyond the doorway is reached on a short path, unreachable goals fail at once
+with the reason, a newer goal replaces the running one, a client's cmd_vel cancels,
+and outside AUTONOMOUS a goal is refused; no protective stop ever triggers."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+from skimage.graph import MCP_Geometric
+
+from backends.navstack.costmap import Costmap
+from backends.navstack.map_store import FREE, OCCUPIED, GridMap
+from backends.navstack.planner import GlobalPlanner, PlanError, path_length
+from backends.navstack.se2 import wrap, yaw_of_quaternion
+from backends.sim import SimBackend
+from backends.sim.reference_map import reference_map, scene_model
+from gateway.client import Robot
+from schemas import Event, NavigationStatus, Path, PoseStamped
+
+from .sim_helpers import sim_gateway, sim_until, sim_wait
+
+DOOR_GOAL = (3.8, -0.25, 0.6)
+
+
+class Watch:
+    """Everything the robot says about navigation, received over Zenoh."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.status: list[NavigationStatus] = []
+        self.events: list[Event] = []
+        self.paths: list[Path] = []
+        self.truth: list[tuple[float, float, float, float]] = []
+        self.lock = threading.Lock()
+        n = robot.node
+        self.subs = [
+            n.subscribe("_gateway/navigation", NavigationStatus, self._add(self.status)),
+            n.subscribe("_gateway/events", Event, self._add(self.events)),
+            n.subscribe("_gateway/navigation/path", Path, self._add(self.paths)),
+            n.subscribe("/_sim/ground_truth", PoseStamped, self._on_truth),
+        ]
+
+    def _add(self, into: list[Any]) -> Any:
+        def add(m: Any) -> None:
+            with self.lock:
+                into.append(m)
+
+        return add
+
+    def _on_truth(self, m: PoseStamped) -> None:
+        q, p, t = m.pose.orientation, m.pose.position, m.header.stamp
+        with self.lock:
+            self.truth.append(
+                (t.sec + 1e-9 * t.nanosec, p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w))
+            )
+
+    def of(self, goal_id: int) -> list[NavigationStatus]:
+        with self.lock:
+            return [s for s in self.status if s.goal_id == goal_id]
+
+    def by_stamp(self, sec: int) -> list[NavigationStatus]:
+        with self.lock:
+            return [s for s in self.status if s.goal_stamp.sec == sec]
+
+    def last_state(self, sec: int) -> str:
+        s = self.by_stamp(sec)
+        return s[-1].state if s else ""
+
+    def pose(self) -> tuple[float, float, float]:
+        with self.lock:
+            return self.truth[-1][1:]
+
+    def close(self) -> None:
+        for s in self.subs:
+            s.undeclare()
+
+
+@pytest.fixture(scope="module")
+def nav(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SimBackend, Robot, Watch]]:
+    gen = sim_gateway(tmp_path_factory.mktemp("state"), speed=0.0, navigation=True)
+    b, robot = next(gen)
+    watch = Watch(robot)
+    try:
+        assert sim_until(b, lambda: bool(watch.truth), 5.0)
+        yield b, robot, watch
+        watch.close()
+        assert not [e for e in watch.events if e.code == "protective_stop"], "a protective stop"
+    finally:
+        gen.close()
+
+
+def send_goal(robot: Robot, x: float, y: float, yaw: float, sec: int, frame: str = "map") -> None:
+    robot.publish(
+        "/control/nav2_pose",
+        {
+            "header": {"frame_id": frame, "stamp": {"sec": sec}},
+            "pose": {
+                "position": {"x": x, "y": y},
+                "orientation": {"z": math.sin(yaw / 2), "w": math.cos(yaw / 2)},
+            },
+        },
+    )
+
+
+def wait_state(w: Watch, sec: int, states: set[str], timeout: float = 60.0) -> NavigationStatus:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        s = w.by_stamp(sec)
+        if s and s[-1].state in states:
+            return s[-1]
+        time.sleep(0.01)
+    raise AssertionError(
+        f"goal {sec}: no state in {states}; saw {[x.state for x in w.by_stamp(sec)]}"
+    )
+
+
+def shortest_path(start: tuple[float, float], goal: tuple[float, float]) -> float:
+    """The shortest path of the base's centre that keeps its half width (0.25 m) from
+    every wall of the reference map: a geodesic on the 8-connected grid (which runs up
+    to 8 % long, so the bound below is the stricter for it)."""
+    g = reference_map(scene_model("room"))
+    cm = Costmap(g)
+    free = cm.field.dist >= 0.25
+    costs = np.where(free, 1.0, np.inf)
+    s, e = cm.cell(*start), cm.cell(*goal)
+    assert s is not None and e is not None
+    cum, _ = MCP_Geometric(costs, fully_connected=True).find_costs([s], [e])
+    return float(cum[e]) * g.resolution
+
+
+def test_planner_refuses_what_it_cannot_reach() -> None:
+    cells = np.full((60, 80), FREE, np.int8)
+    cells[[0, -1], :] = OCCUPIED
+    cells[:, [0, -1]] = OCCUPIED
+    cells[20:41, 50] = OCCUPIED  # a closed box at x in [2.5, 3.5], y in [1, 2]
+    cells[20:41, 70] = OCCUPIED
+    cells[20, 50:71] = OCCUPIED
+    cells[40, 50:71] = OCCUPIED
+    cm = Costmap(GridMap(cells, 0.05))
+    pl = GlobalPlanner()
+    with pytest.raises(PlanError, match="enclosed"):
+        pl.plan(cm, (1.0, 1.0), (3.0, 1.5))
+    with pytest.raises(PlanError, match="outside the map"):
+        pl.plan(cm, (1.0, 1.0), (9.0, 1.5))
+    with pytest.raises(PlanError, match="inside an obstacle"):
+        pl.plan(cm, (1.0, 1.0), (2.5, 1.5))
+    with pytest.raises(PlanError, match="does not fit"):
+        pl.plan(cm, (1.0, 1.0), (2.35, 1.5))
+    path = pl.plan(cm, (0.5, 0.5), (3.0, 2.5))
+    assert path_length(path) < 1.1 * math.dist((0.5, 0.5), (3.0, 2.5))
+    assert (cm.clearance(path) >= cm.params.robot_radius - 0.03).all()
+
+
+def test_refused_outside_autonomous(nav: tuple[SimBackend, Robot, Watch]) -> None:
+    _, robot, w = nav
+    r = robot.action(
+        "/supervisor/change_system_mode", {"target_mode": {"mode": 2}}, timeout=60
+    ).result
+    assert r.success, r.message
+    try:
+        start = w.pose()
+        send_goal(robot, 1.0, 0.0, 0.0, sec=1)
+        deadline = time.monotonic() + 10
+        while not [e for e in w.events if e.source.endswith("nav2_pose")]:
+            assert time.monotonic() < deadline, "no event for the refused goal"
+            time.sleep(0.01)
+        ev = [e for e in w.events if e.source.endswith("nav2_pose")][-1]
+        assert ev.code == "unavailable" and "AUTONOMOUS" in ev.message, ev
+        assert not w.by_stamp(1), "a refused goal gets no status"
+        # a goal in another frame is refused by its schema, naming the field (here by
+        # the client already; the gateway decodes with the same schema)
+        with pytest.raises(ValueError, match=r"header\.frame_id"):
+            send_goal(robot, 1.0, 0.0, 0.0, sec=2, frame="odom")
+        assert math.dist(w.pose()[:2], start[:2]) < 0.01, "the base did not move"
+    finally:
+        r = robot.action(
+            "/supervisor/change_system_mode", {"target_mode": {"mode": 1}}, timeout=60
+        ).result
+        assert r.success, r.message
+
+
+def test_unreachable_goals_fail_at_once_with_the_reason(
+    nav: tuple[SimBackend, Robot, Watch],
+) -> None:
+    _, robot, w = nav
+    start = w.pose()
+    for sec, (x, y), why in (
+        (10, (3.0, 2.0), "inside an obstacle"),  # in the inner wall
+        (11, (9.0, 0.0), "outside the map"),
+        (12, (4.8, 2.8), "does not fit"),  # in the corner, closer to the walls than the base
+    ):
+        t0 = time.monotonic()
+        send_goal(robot, x, y, 0.0, sec=sec)
+        s = wait_state(w, sec, {"failed", "reached", "canceled"}, timeout=10)
+        assert time.monotonic() - t0 < 2.0
+        assert s.state == "failed" and why in s.reason, s
+        assert any(e.code == "goal_failed" and why in e.message for e in w.events)
+    assert math.dist(w.pose()[:2], start[:2]) < 0.01, "the base did not move"
+
+
+def test_a_goal_beyond_the_doorway_is_reached(nav: tuple[SimBackend, Robot, Watch]) -> None:
+    b, robot, w = nav
+    start = w.pose()
+    t0 = b.robot.time
+    send_goal(robot, *DOOR_GOAL, sec=20)
+    s = wait_state(w, 20, {"reached", "failed", "canceled"}, timeout=120)
+    assert s.state == "reached", s
+    states = [x.state for x in w.by_stamp(20)]
+    assert states[0] == "planning" and "driving" in states
+    assert any(e.code == "goal_reached" and e.level == "info" for e in w.events)
+    sim_wait(b, 0.5)  # let it settle
+    x, y, yaw = w.pose()
+    assert math.dist((x, y), DOOR_GOAL[:2]) <= 0.1
+    assert abs(wrap(yaw - DOOR_GOAL[2])) <= 0.15
+    with w.lock:
+        tr = np.array([p[1:3] for p in w.truth if p[0] >= t0])
+    driven = float(np.hypot(*np.diff(tr, axis=0).T).sum())
+    assert driven <= 1.25 * shortest_path(start[:2], DOOR_GOAL[:2]), driven
+    assert w.paths and w.paths[-1].header.frame_id == "map"
+    assert (
+        math.dist(
+            (w.paths[-1].poses[-1].pose.position.x, w.paths[-1].poses[-1].pose.position.y),
+            DOOR_GOAL[:2],
+        )
+        < 1e-6
+    )
+    # at 5 Hz while it ran (sim time at least a second)
+    assert len(w.by_stamp(20)) >= 5
+
+
+def test_a_new_goal_replaces_the_running_one_and_cmd_vel_cancels(
+    nav: tuple[SimBackend, Robot, Watch],
+) -> None:
+    b, robot, w = nav
+    send_goal(robot, 1.5, -0.5, math.pi, sec=30)
+    wait_state(w, 30, {"driving"}, timeout=10)
+    sim_wait(b, 1.0)
+    first = w.by_stamp(30)[-1].goal_id
+    send_goal(robot, 1.5, 0.5, math.pi, sec=31)
+    s = wait_state(w, 30, {"canceled", "failed", "reached"}, timeout=10)
+    new = wait_state(w, 31, {"driving"}, timeout=10)
+    assert s.state == "canceled" and f"replaced by goal {new.goal_id}" in s.reason
+    assert new.goal_id == first + 1
+    sim_wait(b, 1.0)
+    # a client's cmd_vel (a zero one, as the SDK's cancel sends) cancels it
+    robot.publish("/control/cmd_vel", {})
+    s = wait_state(w, 31, {"canceled", "failed", "reached"}, timeout=10)
+    assert s.state == "canceled" and "cmd_vel" in s.reason, s
+    assert any(e.code == "goal_canceled" and "cmd_vel" in e.message for e in w.events)
+
+    # and the base comes to rest
+    def still() -> bool:
+        with w.lock:
+            a, c = w.truth[-20], w.truth[-1]
+        return math.dist(a[1:3], c[1:3]) < 0.003
+
+    assert sim_until(b, still, 3.0)
