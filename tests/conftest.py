@@ -79,7 +79,9 @@ class GatewayProcess:
             stderr=subprocess.STDOUT,
         )
 
-    def wait_ready(self, namespace: str = "", timeout: float = 20.0) -> None:
+    # a cold start (imports, the model) takes ~5 s alone and 30 s or more on a loaded
+    # 2-core machine: the bound is for a gateway that never comes, not for a slow one
+    def wait_ready(self, namespace: str = "", timeout: float = 60.0) -> None:
         with connect(self.locator, namespace=namespace, timeout=timeout, wait=timeout):
             pass
 
@@ -87,7 +89,7 @@ class GatewayProcess:
         if self.proc.poll() is None:
             self.proc.terminate()
             try:
-                self.proc.wait(timeout=10)
+                self.proc.wait(timeout=30)  # a loaded machine slows the renderer's exit
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()

@@ -42,8 +42,8 @@ def kill(gp: GatewayProcess) -> None:
 def restartable(tmp_path: Path) -> Iterator[list[GatewayProcess]]:
     """``rgw serve`` on a port that a restart reuses; the list holds the current one."""
     gps = [GatewayProcess(free_port(), tmp_path)]
-    gps[0].wait_ready()
     try:
+        gps[0].wait_ready()
         yield gps
     finally:
         for gp in gps:
