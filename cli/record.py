@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from .common import Subparsers, client_options, command, connect
-from .exitcodes import FAILED, USAGE, CliError
+from .exitcodes import FAILED, NO_GATEWAY, USAGE, CliError
 
 RECORD_EXAMPLES = """
 rgw record -o run.mcap                   # every topic but the cameras
@@ -172,7 +172,7 @@ def cmd_record(args: argparse.Namespace) -> int:
         )
     if rec.error:
         print(f"rgw record: {rec.error}", file=sys.stderr)
-        return FAILED
+        return NO_GATEWAY if rec.lost else FAILED
     return 0
 
 

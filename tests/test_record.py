@@ -40,7 +40,7 @@ from schemas import (
     Vector3,
 )
 
-from .conftest import ROOT, free_port, locator, wait_until
+from .conftest import ROOT, GatewayProcess, free_port, locator, wait_until
 
 FB = feedback_struct("robot_interfaces/action/MoveRobot")
 
@@ -353,6 +353,68 @@ def test_full_disk_stops_cleanly_and_the_file_stays_readable(
     info = rgw("play", "--info", str(path))
     assert info.returncode == 0, info.stdout + info.stderr
     assert f"{n:,} on" in info.stdout
+
+
+def test_a_gateway_that_goes_away_ends_the_recording(tmp_path: Path) -> None:
+    """`rgw record --duration 120` on a gateway killed mid-recording (by its pid): the
+    recorder says so at once and exits NO_GATEWAY, its file closed and readable to the end."""
+    gw = GatewayProcess(free_port(), tmp_path)
+    path = tmp_path / "lost.mcap"
+    proc = None
+    try:
+        gw.wait_ready()
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "cli.main",
+                "record",
+                "-o",
+                str(path),
+                "-e",
+                gw.locator,
+                "--duration",
+                "120",
+            ],
+            cwd=ROOT,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        assert proc.stderr is not None
+        line = proc.stderr.readline()
+        assert line.startswith("recording "), line + proc.stderr.read()
+        batch = messages(10)
+        with Node.open(mode="client", connect=[gw.locator]) as node:
+            pubs = {k: node.session.declare_publisher(k) for k, _ in batch}
+            for _ in range(30):  # about 1.5 s: a chunk or two on disk
+                for k, m in batch:
+                    pubs[k].put(CODEC.encode(m, "msgpack"))
+                time.sleep(0.05)
+        os.kill(gw.proc.pid, signal.SIGKILL)  # a crash: no goodbye
+        gw.proc.wait(timeout=10)
+        t = time.monotonic()
+        rc = proc.wait(timeout=60)
+        took = time.monotonic() - t
+        err = proc.stderr.read()
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        if proc is not None and proc.stderr is not None:
+            proc.stderr.close()
+        gw.stop()
+    assert rc == 6, err  # NO_GATEWAY
+    assert "the gateway went away" in err and "the file is closed and readable" in err
+    assert "Traceback" not in err
+    assert took < 20  # Zenoh's lease is 10 s; a broken link is seen at once
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        assert reader.get_summary() is not None  # closed with its summary
+        n = sum(1 for _ in reader.iter_messages())
+    with path.open("rb") as f:  # and every record complete
+        assert n == sum(1 for _ in NonSeekingReader(f, validate_crcs=True).iter_messages())
+    assert n >= 100 and f"recorded {n:,} messages" in err
+    assert not path.with_name(path.name + ".part").exists()
 
 
 def test_record_a_simulation_in_simulated_time(tmp_path: Path) -> None:

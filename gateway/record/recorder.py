@@ -13,6 +13,12 @@ simulator that clock is simulation time, estimated between ``clock`` samples (10
 from the rate they advance at, like ``ros2 bag record --use-sim-time``; for a robot it
 is wall time. So a replay at rate 1 follows simulated time, whatever speed the
 simulator ran at.
+
+Ending: ``duration`` counts the gateway's clock and is checked whether or not messages
+come (a quiet topic does not make it run on); the gateway's liveliness token is watched,
+so a gateway that stops, crashes or loses its link ends the recording at once, with
+``lost`` set and ``error`` saying so. Either way :meth:`Recorder.stop` closes the file
+with its summary, readable.
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ import gateway
 from schemas import GatewayInfo
 
 from ..transport.codec import format_of
-from ..transport.keys import key_of
+from ..transport.keys import gateway_key, key_of
 from .channels import DESCRIPTION, ChannelSpec
 from .mcapfile import DiskFull, RecordingFile
 
@@ -43,6 +49,9 @@ log = logging.getLogger("robot_gateway.record")
 _STOP: Final = object()
 #: the farthest ahead of the last ``clock`` sample that an estimate may go (sim ns)
 _CLOCK_CAP_NS: Final = 20_000_000
+#: ``duration`` also ends a recording whose messages stopped (or never came) once the
+#: gateway's clock is this far past it (ns): messages flowing end it first, on their stamps
+_DURATION_GRACE_NS: Final = 250_000_000
 
 
 class SimClock:
@@ -113,7 +122,8 @@ class Recorder:
 
     ``start()`` subscribes (for a simulator, once the first ``clock`` sample came);
     ``stop()`` drains and finishes the file. ``duration`` (seconds of the gateway's
-    clock) stops by itself; so does a full disk (``error`` says so).
+    clock) stops by itself; so do a full disk and a gateway that goes away (``error``
+    says so; ``lost`` tells the second).
     """
 
     def __init__(
@@ -143,7 +153,9 @@ class Recorder:
         self.clock = SimClock()
         self.stats = Stats()
         self.error = ""
+        self.lost = False
         self.done = threading.Event()
+        self._t0_ns = 0
         self._q: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._queued = 0
         self._qlock = threading.Lock()
@@ -160,6 +172,7 @@ class Recorder:
     def start(self, clock_timeout: float = 5.0) -> None:
         self.out.metadata("robot_gateway", self._metadata())
         self.out.flush()
+        self._watch_gateway()
         if self.sim:
             self._pull(key_of("clock", self.namespace), self._on_clock)
             if not self.clock.ready.wait(clock_timeout):
@@ -167,6 +180,7 @@ class Recorder:
                     f"the gateway runs on simulated time but published no clock within "
                     f"{clock_timeout:g} s"
                 )
+        self._t0_ns = self._now_ns()
         self._record_description()
         self._thread.start()
         for i, spec in enumerate(self.channels):
@@ -196,6 +210,28 @@ class Recorder:
         st.first_ns = st.last_ns = t
         self.out.flush()
         st.committed += 1
+
+    def _watch_gateway(self) -> None:
+        """End the recording when the gateway's liveliness token goes (it stopped,
+        crashed, or the link broke and Zenoh's lease ran out)."""
+
+        def on_alive(sample: zenoh.Sample) -> None:
+            if sample.kind != zenoh.SampleKind.DELETE or self.done.is_set():
+                return
+            self.lost = True
+            self.error = (
+                f"the gateway went away after {self.stats.seconds:.1f} s of recording: "
+                "recording stopped; the file is closed and readable"
+            )
+            log.warning("%s", self.error)
+            self.done.set()
+
+        key = gateway_key("alive", self.namespace)
+        self._subs.append(self.session.liveliness().declare_subscriber(key, on_alive))
+
+    def _now_ns(self) -> int:
+        """The gateway's clock now, as the recorder knows it."""
+        return self.clock.at(time.monotonic_ns()) if self.sim else time.time_ns()
 
     def _pull(self, key: str, fn: Callable[[zenoh.Sample], None]) -> None:
         sub = self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(self.fifo))
@@ -325,11 +361,9 @@ class Recorder:
                     st.last_ns = max(st.last_ns, t)
                     pending += len(data)
                     pending_msgs += 1
-                    if (
-                        self.duration is not None
-                        and st.seconds >= self.duration
-                        and not self.done.is_set()
-                    ):
+                if self.duration is not None and not self.done.is_set():
+                    over = self._now_ns() - self._t0_ns - _DURATION_GRACE_NS
+                    if st.seconds >= self.duration or over >= self.duration * 1e9:
                         self.done.set()
                 mono = time.monotonic()
                 if pending and (
