@@ -32,10 +32,8 @@ from schemas import (
     Event,
     GatewayInfo,
     GoalStatusArray,
-    Header,
-    Quaternion,
     String,
-    Vector3,
+    TFMessage,
     message_type,
 )
 
@@ -177,41 +175,8 @@ def available(info: GatewayInfo) -> dict[str, ChannelSpec]:
         EVENTS_TOPIC, "_gateway/events", "events", "robot_gateway/msg/Event", Event
     )
     for t in TF_TOPICS:  # the frame tree (a channel is written only once it has messages)
-        out[t] = ChannelSpec(t, t.lstrip("/"), "tf", "tf2_msgs/msg/TFMessage", tf_message())
+        out[t] = ChannelSpec(t, t.lstrip("/"), "tf", "tf2_msgs/msg/TFMessage", TFMessage)
     return out
-
-
-_TF: list[type[msgspec.Struct]] = []
-
-
-def tf_message() -> type[msgspec.Struct]:
-    """tf2_msgs/TFMessage's structure (schemas has no TF types of its own yet)."""
-    if not _TF:
-        transform = msgspec.defstruct(
-            "Transform",
-            [
-                ("translation", Vector3, msgspec.field(default_factory=Vector3)),
-                ("rotation", Quaternion, msgspec.field(default_factory=Quaternion)),
-            ],
-            kw_only=True,
-        )
-        stamped = msgspec.defstruct(
-            "TransformStamped",
-            [
-                ("header", Header, msgspec.field(default_factory=Header)),
-                ("child_frame_id", str, ""),
-                ("transform", transform, msgspec.field(default_factory=transform)),
-            ],
-            kw_only=True,
-        )
-        _TF.append(
-            msgspec.defstruct(
-                "TFMessage",
-                [("transforms", list[stamped], msgspec.field(default_factory=list))],  # type: ignore[valid-type]
-                kw_only=True,
-            )
-        )
-    return _TF[0]
 
 
 def _normal(name: str) -> str:

@@ -1,4 +1,4 @@
-"""Play an MCAP recording back onto Zenoh, and summarise a file.
+"""Play an MCAP recording back onto Zenoh (a file's summary: :mod:`.fileinfo`).
 
 A replay goes by default into the namespace ``replay`` (keys ``replay/feedback/...``),
 where it answers ``_gateway/info`` (backend ``replay``) and holds ``_gateway/alive``,
@@ -17,20 +17,16 @@ made from the messages' times, at most 100 Hz.
 from __future__ import annotations
 
 import contextlib
-import heapq
-import itertools
 import json
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Final
 
 import msgspec
 import zenoh
-from mcap.reader import make_reader
-from mcap.records import Channel, Message
+from mcap.records import Channel
 
 from schemas import (
     BY_NAME,
@@ -40,6 +36,7 @@ from schemas import (
     GatewayInfo,
     GoalStatusArray,
     String,
+    TFMessage,
     Time,
     message_type,
 )
@@ -47,11 +44,13 @@ from schemas import (
 from ..transport import CODEC, QOS, Format, Node, PayloadError
 from ..transport.keys import gateway_key, key_of
 from ..transport.node import encoding_of
-from .channels import feedback_struct, tf_message
-from .mcapfile import Scan, metadata_by_scan, scan, summary
+from .channels import feedback_struct
+from .fileinfo import FileInfo, file_info, ordered_messages
+from .mcapfile import Scan
+
+__all__ = ["DEFAULT_NAMESPACE", "FileInfo", "PlayStats", "Player", "Refused", "file_info"]
 
 DEFAULT_NAMESPACE: Final = "replay"
-_REORDER_NS: Final = 2_000_000_000  # messages are at most this much out of order in a file
 
 
 class Refused(RuntimeError):
@@ -92,148 +91,9 @@ def track_of(ch: Channel, schema_name: str) -> Track:
     elif kind == "events":
         struct = Event
     elif kind == "tf":
-        struct = tf_message()
+        struct = TFMessage
     qos = meta.get("qos") or ("command" if kind == "sub" else "state")
     return Track(ch.topic, key, kind, schema_name, struct, qos)
-
-
-@dataclass
-class TopicInfo:
-    topic: str
-    schema_name: str
-    kind: str
-    count: int = 0
-
-
-@dataclass
-class FileInfo:
-    """A recording's summary: what ``rgw play --info`` prints."""
-
-    path: Path
-    size: int
-    complete: bool
-    problem: str
-    messages: int
-    start_ns: int
-    end_ns: int
-    topics: dict[str, TopicInfo] = field(default_factory=dict)
-    metadata: dict[str, str] = field(default_factory=dict)
-    indexed: bool = True
-
-    @property
-    def duration(self) -> float:
-        return max(0.0, (self.end_ns - self.start_ns) / 1e9)
-
-    @property
-    def clock(self) -> str:
-        return self.metadata.get("clock", "wall")
-
-    def render(self) -> str:
-        lines = [
-            f"file:       {self.path} ({self.size:,} bytes)",
-            f"state:      {'complete' if self.complete else 'ends early: ' + self.problem}",
-            f"recorded:   {self.metadata.get('started_wall', '?')} from "
-            f"{self.metadata.get('backend', '?')} (clock {self.clock}, names "
-            f"{self.metadata.get('names', '?')}, namespace "
-            f"{self.metadata.get('namespace') or '(none)'})",
-            f"duration:   {self.duration:.3f} s ({self.start_ns / 1e9:.3f} .. "
-            f"{self.end_ns / 1e9:.3f} {'sim ' if self.clock == 'sim' else ''}s)",
-            f"messages:   {self.messages:,} on {len(self.topics)} topics",
-        ]
-        w = max((len(t) for t in self.topics), default=5)
-        for t in sorted(self.topics):
-            ti = self.topics[t]
-            rate = ti.count / self.duration if self.duration > 0 else 0.0
-            note = "  (command: replayed with --commands)" if ti.kind == "sub" else ""
-            lines.append(f"  {t:<{w}}  {ti.count:>8,}  {rate:8.1f} Hz  {ti.schema_name}{note}")
-        return "\n".join(lines)
-
-
-def file_info(path: str | Path) -> FileInfo:
-    """Summarise a file from its summary section, or by reading it when it has none
-    (cut short, or closed after a full disk). Raises NotMcap for other files."""
-    p = Path(path)
-    size = p.stat().st_size
-    s, meta = summary(p)
-    if s is not None and s.statistics is not None:
-        topics: dict[str, TopicInfo] = {}
-        for cid, ch in s.channels.items():
-            sc = s.schemas.get(ch.schema_id)
-            ti = topics.setdefault(
-                ch.topic,
-                TopicInfo(ch.topic, sc.name if sc else "", dict(ch.metadata).get("kind", "")),
-            )
-            ti.count += s.statistics.channel_message_counts.get(cid, 0)
-        st = s.statistics
-        return FileInfo(
-            p,
-            size,
-            True,
-            "",
-            st.message_count,
-            st.message_start_time,
-            st.message_end_time,
-            topics,
-            meta.get("robot_gateway", {}),
-        )
-    sc_state = Scan()
-    topics = {}
-    start, end = 0, 0
-    for ch, m in scan(p, sc_state):
-        schema = sc_state.schemas.get(ch.schema_id)
-        ti = topics.setdefault(
-            ch.topic,
-            TopicInfo(ch.topic, schema.name if schema else "", dict(ch.metadata).get("kind", "")),
-        )
-        ti.count += 1
-        start = m.log_time if sc_state.messages == 1 else min(start, m.log_time)
-        end = max(end, m.log_time)
-    problem = sc_state.problem
-    complete = sc_state.complete
-    if complete:  # readable to its end, but without a summary (closed after a full disk)
-        problem = "no summary (closed early, at its last complete chunk)"
-    return FileInfo(
-        p,
-        size,
-        complete,
-        problem,
-        sc_state.messages,
-        start,
-        end,
-        topics,
-        metadata_by_scan(p).get("robot_gateway", {}),
-        indexed=False,
-    )
-
-
-def ordered_messages(info: FileInfo, state: Scan) -> Iterator[tuple[Channel, Message]]:
-    """The file's messages in log-time order; stops cleanly at damage (``state``)."""
-    if info.indexed:
-        with info.path.open("rb") as f:
-            reader = make_reader(f)
-            try:
-                for sch, ch, m in reader.iter_messages(log_time_order=True):
-                    if ch.id not in state.channels:
-                        state.channels[ch.id] = ch
-                        if sch is not None:
-                            state.schemas[sch.id] = sch
-                    state.messages += 1
-                    yield ch, m
-            except Exception as e:
-                state.complete = False
-                state.problem = f"{type(e).__name__}: {e}"
-        return
-    # no index: the file is in arrival order, near enough; a heap puts it right
-    heap: list[tuple[int, int, Channel, Message]] = []
-    seq = itertools.count()
-    for ch, m in scan(info.path, state):
-        heapq.heappush(heap, (m.log_time, next(seq), ch, m))
-        while heap and heap[0][0] < m.log_time - _REORDER_NS:
-            _, _, c, mm = heapq.heappop(heap)
-            yield c, mm
-    while heap:
-        _, _, c, mm = heapq.heappop(heap)
-        yield c, mm
 
 
 @dataclass
