@@ -5,10 +5,12 @@ and outside AUTONOMOUS a goal is refused; no protective stop ever triggers."""
 
 from __future__ import annotations
 
+import asyncio
 import math
 import threading
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -21,12 +23,18 @@ from backends.navstack.planner import GlobalPlanner, PlanError, path_length
 from backends.navstack.se2 import wrap, yaw_of_quaternion
 from backends.sim import SimBackend
 from backends.sim.reference_map import reference_map, scene_model
-from gateway.client import Robot
+from gateway.client import GoalFailed, Robot, connect, connect_async
+from gateway.server import Gateway
+from gateway.transport.keys import key_of
 from schemas import Event, NavigationStatus, Path, PoseStamped
+from schemas.protocol import SimReply
 
-from .sim_helpers import sim_gateway, sim_until, sim_wait
+from .conftest import free_port, locator
+from .sim_helpers import sim_until, sim_wait
 
 DOOR_GOAL = (3.8, -0.25, 0.6)
+#: where box_0 (0.4 m x 0.4 m) appears: on the straight way from the start to the doorway
+BOX = (1.6, 0.0)
 
 
 class Watch:
@@ -81,18 +89,29 @@ class Watch:
             s.undeclare()
 
 
+@dataclass
+class Nav:
+    b: SimBackend
+    robot: Robot
+    w: Watch
+    endpoint: str
+
+
 @pytest.fixture(scope="module")
-def nav(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SimBackend, Robot, Watch]]:
-    gen = sim_gateway(tmp_path_factory.mktemp("state"), speed=0.0, navigation=True)
-    b, robot = next(gen)
-    watch = Watch(robot)
+def nav(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Nav]:
+    port = free_port()
+    b = SimBackend(speed=0.0)
+    gw = Gateway(b, listen=[locator(port)], state_dir=tmp_path_factory.mktemp("state"))
     try:
-        assert sim_until(b, lambda: bool(watch.truth), 5.0)
-        yield b, robot, watch
-        watch.close()
-        assert not [e for e in watch.events if e.code == "protective_stop"], "a protective stop"
+        with connect(locator(port), timeout=30) as robot:
+            watch = Watch(robot)
+            assert sim_until(b, lambda: bool(watch.truth), 5.0)
+            yield Nav(b, robot, watch, locator(port))
+            watch.close()
+            stops = [e for e in watch.events if e.code == "protective_stop"]
+            assert not stops, f"a protective stop: {stops[0]}"
     finally:
-        gen.close()
+        gw.close()
 
 
 def send_goal(robot: Robot, x: float, y: float, yaw: float, sec: int, frame: str = "map") -> None:
@@ -120,11 +139,17 @@ def wait_state(w: Watch, sec: int, states: set[str], timeout: float = 60.0) -> N
     )
 
 
-def shortest_path(start: tuple[float, float], goal: tuple[float, float]) -> float:
+def shortest_path(
+    start: tuple[float, float], goal: tuple[float, float], box: tuple[float, float]
+) -> float:
     """The shortest path of the base's centre that keeps its half width (0.25 m) from
-    every wall of the reference map: a geodesic on the 8-connected grid (which runs up
-    to 8 % long, so the bound below is the stricter for it)."""
+    every wall of the reference map and from the box (0.2 m half size) at ``box``: a
+    geodesic on the 8-connected grid (which runs up to 8 % long, so the bound is the
+    stricter for it)."""
     g = reference_map(scene_model("room"))
+    cx = np.floor((np.array([box[0] - 0.2, box[0] + 0.2]) - g.origin[0]) / g.resolution)
+    cy = np.floor((np.array([box[1] - 0.2, box[1] + 0.2]) - g.origin[1]) / g.resolution)
+    g.cells[int(cy[0]) : int(cy[1]) + 1, int(cx[0]) : int(cx[1]) + 1] = OCCUPIED
     cm = Costmap(g)
     free = cm.field.dist >= 0.25
     costs = np.where(free, 1.0, np.inf)
@@ -157,8 +182,8 @@ def test_planner_refuses_what_it_cannot_reach() -> None:
     assert (cm.clearance(path) >= cm.params.robot_radius - 0.03).all()
 
 
-def test_refused_outside_autonomous(nav: tuple[SimBackend, Robot, Watch]) -> None:
-    _, robot, w = nav
+def test_refused_outside_autonomous(nav: Nav) -> None:
+    robot, w = nav.robot, nav.w
     r = robot.action(
         "/supervisor/change_system_mode", {"target_mode": {"mode": 2}}, timeout=60
     ).result
@@ -173,6 +198,16 @@ def test_refused_outside_autonomous(nav: tuple[SimBackend, Robot, Watch]) -> Non
         ev = [e for e in w.events if e.source.endswith("nav2_pose")][-1]
         assert ev.code == "unavailable" and "AUTONOMOUS" in ev.message, ev
         assert not w.by_stamp(1), "a refused goal gets no status"
+
+        async def refused() -> str:
+            async with connect_async(nav.endpoint, timeout=30) as arobot:
+                handle = await arobot.base.navigate_to(1.0, 0.0, 0.0)
+                with pytest.raises(GoalFailed, match="AUTONOMOUS") as e:
+                    await handle
+                assert handle.state == "refused"
+                return e.value.code
+
+        assert asyncio.run(refused()) == "rejected"
         # a goal in another frame is refused by its schema, naming the field (here by
         # the client already; the gateway decodes with the same schema)
         with pytest.raises(ValueError, match=r"header\.frame_id"):
@@ -186,9 +221,9 @@ def test_refused_outside_autonomous(nav: tuple[SimBackend, Robot, Watch]) -> Non
 
 
 def test_unreachable_goals_fail_at_once_with_the_reason(
-    nav: tuple[SimBackend, Robot, Watch],
+    nav: Nav,
 ) -> None:
-    _, robot, w = nav
+    robot, w = nav.robot, nav.w
     start = w.pose()
     for sec, (x, y), why in (
         (10, (3.0, 2.0), "inside an obstacle"),  # in the inner wall
@@ -204,58 +239,81 @@ def test_unreachable_goals_fail_at_once_with_the_reason(
     assert math.dist(w.pose()[:2], start[:2]) < 0.01, "the base did not move"
 
 
-def test_a_goal_beyond_the_doorway_is_reached(nav: tuple[SimBackend, Robot, Watch]) -> None:
-    b, robot, w = nav
+def test_a_goal_beyond_the_doorway_behind_an_obstacle_is_reached(
+    nav: Nav,
+) -> None:
+    """From the start pose to a goal beyond the 1 m doorway; once the base drives, a
+    box the map does not have appears on the straight way: the lidars see it, the path
+    is replanned around it, the goal is reached within 0.1 m and 0.15 rad on a path at
+    most 1.25 times the shortest one around the box, and nothing of the robot ever
+    touches the box (MuJoCo's contacts, each cycle)."""
+    b, robot, w = nav.b, nav.robot, nav.w
+    model, data = b.robot.model, b.robot.data
+    box = model.body("obstacle_box_0").id
+    touches: list[float] = []
+
+    def contacts(_: Any) -> None:
+        for c in data.contact[: data.ncon]:
+            if box in (model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]):
+                touches.append(data.time)
+
     start = w.pose()
     t0 = b.robot.time
-    send_goal(robot, *DOOR_GOAL, sec=20)
-    s = wait_state(w, 20, {"reached", "failed", "canceled"}, timeout=120)
-    assert s.state == "reached", s
+    key = key_of("_sim/place_obstacle", robot.node.namespace)
+    b.on_cycle(contacts)
+    try:
+        send_goal(robot, *DOOR_GOAL, sec=20)
+        wait_state(w, 20, {"driving"}, timeout=10)
+        assert sim_until(b, lambda: w.pose()[0] > 0.1, 10.0), "it does not drive"
+        paths_before = len(w.paths)
+        r = robot.node.query(key, SimReply, {"name": "box_0", "x": BOX[0], "y": BOX[1]}, 5.0)
+        assert r.success, r.message
+        s = wait_state(w, 20, {"reached", "failed", "canceled"}, timeout=120)
+        assert s.state == "reached", s
+        sim_wait(b, 0.5)  # let it settle
+        assert not touches, f"touched the box at t = {touches[:3]}"
+    finally:
+        b._hooks.remove(contacts)
+        robot.node.query(key, SimReply, {"name": "box_0", "park": True}, 5.0)
     states = [x.state for x in w.by_stamp(20)]
     assert states[0] == "planning" and "driving" in states
+    assert len(w.paths) > paths_before, "no new path around the box"
     assert any(e.code == "goal_reached" and e.level == "info" for e in w.events)
-    sim_wait(b, 0.5)  # let it settle
     x, y, yaw = w.pose()
     assert math.dist((x, y), DOOR_GOAL[:2]) <= 0.1
     assert abs(wrap(yaw - DOOR_GOAL[2])) <= 0.15
     with w.lock:
         tr = np.array([p[1:3] for p in w.truth if p[0] >= t0])
     driven = float(np.hypot(*np.diff(tr, axis=0).T).sum())
-    assert driven <= 1.25 * shortest_path(start[:2], DOOR_GOAL[:2]), driven
-    assert w.paths and w.paths[-1].header.frame_id == "map"
-    assert (
-        math.dist(
-            (w.paths[-1].poses[-1].pose.position.x, w.paths[-1].poses[-1].pose.position.y),
-            DOOR_GOAL[:2],
-        )
-        < 1e-6
-    )
-    # at 5 Hz while it ran (sim time at least a second)
-    assert len(w.by_stamp(20)) >= 5
+    assert driven <= 1.25 * shortest_path(start[:2], DOOR_GOAL[:2], box=BOX), driven
+    last = w.paths[-1]
+    assert last.header.frame_id == "map"
+    end = last.poses[-1].pose.position
+    assert math.dist((end.x, end.y), DOOR_GOAL[:2]) < 1e-6
+    assert len(w.by_stamp(20)) >= 5  # at 5 Hz while it ran
 
 
-def test_a_new_goal_replaces_the_running_one_and_cmd_vel_cancels(
-    nav: tuple[SimBackend, Robot, Watch],
-) -> None:
-    b, robot, w = nav
-    send_goal(robot, 1.5, -0.5, math.pi, sec=30)
-    wait_state(w, 30, {"driving"}, timeout=10)
+def test_a_new_goal_replaces_the_running_one_and_cmd_vel_cancels(nav: Nav) -> None:
+    """Through the SDK: ``navigate_to`` twice, the first ends canceled naming the
+    second; the second's ``cancel()`` (a zero cmd_vel, ruling 16) cancels it."""
+    b, robot, w = nav.b, nav.robot, nav.w
+    first = robot.base.navigate_to(2.0, -1.2, math.pi)
+    assert sim_until(b, lambda: first.state == "driving", 10.0), first
     sim_wait(b, 1.0)
-    first = w.by_stamp(30)[-1].goal_id
-    send_goal(robot, 1.5, 0.5, math.pi, sec=31)
-    s = wait_state(w, 30, {"canceled", "failed", "reached"}, timeout=10)
-    new = wait_state(w, 31, {"driving"}, timeout=10)
-    assert s.state == "canceled" and f"replaced by goal {new.goal_id}" in s.reason
-    assert new.goal_id == first + 1
+    second = robot.base.navigate_to(2.0, -1.5, math.pi)
+    with pytest.raises(GoalFailed, match=f"replaced by goal {first.goal_id + 1}") as e:
+        first.result(timeout=10)
+    assert e.value.code == "canceled"
+    assert sim_until(b, lambda: second.state == "driving", 10.0), second
+    assert second.goal_id == first.goal_id + 1
     sim_wait(b, 1.0)
-    # a client's cmd_vel (a zero one, as the SDK's cancel sends) cancels it
-    robot.publish("/control/cmd_vel", {})
-    s = wait_state(w, 31, {"canceled", "failed", "reached"}, timeout=10)
-    assert s.state == "canceled" and "cmd_vel" in s.reason, s
-    assert any(e.code == "goal_canceled" and "cmd_vel" in e.message for e in w.events)
+    second.cancel()
+    with pytest.raises(GoalFailed, match="cmd_vel") as e:
+        second.result(timeout=10)
+    assert e.value.code == "canceled" and second.state == "canceled"
+    assert any(ev.code == "goal_canceled" and "cmd_vel" in ev.message for ev in w.events)
 
-    # and the base comes to rest
-    def still() -> bool:
+    def still() -> bool:  # and the base comes to rest
         with w.lock:
             a, c = w.truth[-20], w.truth[-1]
         return math.dist(a[1:3], c[1:3]) < 0.003

@@ -37,20 +37,20 @@ Outcome = Literal["driving", "rotating", "arrived", "blocked"]
 class ControllerParams:
     """Nav2 RPP's names (docs/navigation.md)."""
 
-    desired_linear_vel: float = 0.5
+    desired_linear_vel: float = 0.6
     lookahead_time: float = 1.5
     min_lookahead_dist: float = 0.35
     max_lookahead_dist: float = 0.9
-    rotate_to_heading_angular_vel: float = 0.6
+    rotate_to_heading_angular_vel: float = 0.8
     rotate_to_heading_min_angle: float = 0.6
     max_angular_vel: float = 0.8
     max_linear_accel: float = 0.4
     max_angular_accel: float = 1.0
     regulated_linear_scaling_min_radius: float = 0.9
     min_linear_vel: float = 0.08
-    approach_velocity_scaling_dist: float = 0.5
-    min_approach_linear_velocity: float = 0.04
-    cost_scaling_dist: float = 0.35
+    approach_velocity_scaling_dist: float = 0.4
+    min_approach_linear_velocity: float = 0.06
+    cost_scaling_dist: float = 0.2
     max_allowed_time_to_collision: float = 1.0
     xy_goal_tolerance: float = 0.04
     yaw_goal_tolerance: float = 0.04
@@ -132,7 +132,7 @@ class Controller:
             v *= max((1.0 / abs(k)) / pr.regulated_linear_scaling_min_radius, 0.2)
         clear = float(cm.clearance(np.array([[x, y]]))[0]) - cm.params.robot_radius
         if clear < pr.cost_scaling_dist:
-            v *= max(clear / pr.cost_scaling_dist, 0.3)
+            v *= max(clear / pr.cost_scaling_dist, 0.5)
         v = max(v, pr.min_linear_vel)
         if dist_goal < pr.approach_velocity_scaling_dist:
             v = min(

@@ -44,8 +44,8 @@ class CostmapParams:
     #: the lethal radius around an obstacle, for the base's centre (m): its half width
     #: and a margin (the base turns to the path before it drives)
     robot_radius: float = 0.33
-    inflation_radius: float = 1.0
-    cost_scaling_factor: float = 3.0
+    inflation_radius: float = 0.8
+    cost_scaling_factor: float = 5.0
     #: lidar returns beyond this mark nothing (m)
     obstacle_max_range: float = 3.5
     #: returns closer than this to a static obstacle are that obstacle (m)

@@ -8,9 +8,10 @@ estimated. Control ticks on the odometry's clock (the robot's time, so a simulat
 faster than real time is controlled at the same rate in its own time): at most every
 ``period`` s of it, with the pose ``T_map_odom T_odom_base`` of the newest odometry.
 
-It sends the parent ``("nav_cmd", goal_id, vx, wz)`` each tick, ``("nav_state",
-goal_id, state, distance_remaining, reason)`` each tick and ``("nav_path", goal_id,
-path)`` when the path changes; the parent drives the base and publishes the status.
+It sends the parent ``("nav_tick", goal_id, vx, wz, state, distance_remaining,
+reason)`` each tick (one message: the parent's receiving thread shares the GIL with the
+control loop) and ``("nav_path", goal_id, path)`` when the path changes; the parent
+drives the base and publishes the status.
 Commands (``nav_goal``, ``nav_cancel``) come as the worker's calls.
 """
 
@@ -110,7 +111,7 @@ class NavEngine:
         pose = self.pose(eng)
         if pose is None:
             self.task = None
-            self.send("nav_state", task.goal_id, "failed", 0.0, "localization stopped")
+            self.send("nav_tick", task.goal_id, 0.0, 0.0, "failed", 0.0, "localization stopped")
             return
         t0 = time.perf_counter()
         out = task.tick(self._t_odom, pose, dt, self._changed)
@@ -119,9 +120,8 @@ class NavEngine:
         if len(self.tick_wall) > 5000:
             del self.tick_wall[:1000]
         gid = task.goal_id
-        self.send("nav_cmd", gid, out.cmd[0], out.cmd[1])
         if out.path is not None:
             self.send("nav_path", gid, np.asarray(out.path).tolist())
-        self.send("nav_state", gid, out.state, out.distance, out.reason)
+        self.send("nav_tick", gid, out.cmd[0], out.cmd[1], out.state, out.distance, out.reason)
         if out.state in ("reached", "failed"):
             self.task = None

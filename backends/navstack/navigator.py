@@ -21,6 +21,7 @@ import logging
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any, Final
 
@@ -91,6 +92,8 @@ class Navigator(Provider):
         self.status: GoalStatus | None = None
         self._active: _Active | None = None
         self._lock = threading.Lock()
+        #: the robot's time (s) of each control command applied (benchmarks, tests)
+        self.cmd_times: deque[float] = deque(maxlen=5000)
         stack.extra_nodes[NODE] = (self._start_node, self._stop_node)
         stack.on_nav = self._on_nav
 
@@ -240,16 +243,17 @@ class Navigator(Provider):
         a = self._active
         if a is None or a.goal_id != gid or self.status is None:
             return
-        if kind == "nav_cmd":
-            self._drive(m[2], m[3])
-        elif kind == "nav_path":
-            self._publish_path(m[2])
-        elif kind == "nav_state":
-            state, dist, reason = m[2], m[3], m[4]
+        if kind == "nav_tick":
+            _, _, vx, wz, state, dist, reason = m
             if state in NAV_TERMINAL:
                 self._end(gid, state, reason)
-            else:
-                self.status.update(gid, state, dist, reason)
+                return
+            t = self.hub.now()
+            self.cmd_times.append(t.sec + 1e-9 * t.nanosec)
+            self._drive(vx, wz)
+            self.status.update(gid, state, dist, reason)
+        elif kind == "nav_path":
+            self._publish_path(m[2])
 
     def _drive(self, vx: float, wz: float) -> None:
         if self.base is None:

@@ -33,7 +33,7 @@ class PlanError(Exception):
 @dataclass(frozen=True)
 class PlannerParams:
     #: how much the inflation cost lengthens a step (NavFn's cost_factor)
-    cost_weight: float = 3.0
+    cost_weight: float = 2.0
     #: the path's point spacing (m)
     spacing: float = 0.05
     #: a start on a lethal cell (the base near an obstacle) plans from the nearest free

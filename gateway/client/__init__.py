@@ -44,6 +44,7 @@ from .aparts import AsyncMotion, AsyncReach, AsyncStream
 from .connection import ConnectionState
 from .goals import AsyncGoal, Goal
 from .handles import Motion, Reach, Stream
+from .navigation import AsyncNavigation, Navigation
 from .robot import Robot, connect
 from .state import RobotState
 from .subscription import AsyncSubscription, Subscription
@@ -51,6 +52,7 @@ from .subscription import AsyncSubscription, Subscription
 __all__ = [
     "AsyncGoal",
     "AsyncMotion",
+    "AsyncNavigation",
     "AsyncReach",
     "AsyncRobot",
     "AsyncStream",
@@ -67,6 +69,7 @@ __all__ = [
     "GoalRejected",
     "GoalUnknown",
     "Motion",
+    "Navigation",
     "PayloadError",
     "Reach",
     "Robot",

@@ -18,6 +18,7 @@ from schemas import MoveRobot_Result
 from ..transport.errors import Timeout
 from .goals import AsyncGoal
 from .handles import ArrayLike, Motion, Reach, Stream
+from .navigation import AsyncNavigation
 from .parts import Arm, Base, Gripper, Group, Hand, Joints, Torso
 from .state import Array
 
@@ -262,6 +263,10 @@ class AsyncBase:
 
     async def stop(self) -> None:
         self.sync.stop()
+
+    async def navigate_to(self, x: float, y: float, yaw: float = 0.0) -> AsyncNavigation:
+        """:meth:`Base.navigate_to`; the handle is awaitable (its result)."""
+        return AsyncNavigation(self.sync.navigate_to(x, y, yaw))
 
     @property
     def odom(self) -> Any:

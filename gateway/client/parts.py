@@ -38,6 +38,7 @@ from schemas import (
 
 from ..transport.errors import EndpointUnavailable, StaleState, Timeout
 from .handles import MOVE, ArrayLike, Motion, Reach, Stream, floats
+from .navigation import Navigation
 from .state import Array
 from .subscription import Subscription
 
@@ -267,7 +268,8 @@ class Gripper(_Tool):
 
 
 class Base:
-    """The swerve base through /control/cmd_vel: ``drive(vx, wz)``, ``stop()``, ``odom``."""
+    """The swerve base: ``drive(vx, wz)`` and ``stop()`` through /control/cmd_vel,
+    ``navigate_to(x, y, yaw)`` through /control/nav2_pose, ``odom``."""
 
     def __init__(self, robot: Robot) -> None:
         self.robot = robot
@@ -290,6 +292,13 @@ class Base:
 
     def stop(self) -> None:
         self.robot.publish("/control/cmd_vel", {})
+
+    def navigate_to(self, x: float, y: float, yaw: float = 0.0) -> Navigation:
+        """Send a /control/nav2_pose goal: the pose (m, m, rad) in ``map``, reached
+        around obstacles with a coarse final heading (AUTONOMOUS mode). Returns a
+        :class:`~.navigation.Navigation` that follows it on ``_gateway/navigation``:
+        ``result(timeout)``, ``wait``, ``cancel()`` (a zero cmd_vel, ruling 16)."""
+        return Navigation(self.robot, x, y, yaw)
 
     @property
     def odom(self) -> Any:
