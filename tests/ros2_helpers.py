@@ -1,19 +1,22 @@
-"""What the ROS 2 tests share: the bridge as a subprocess, spinning with a timeout, calls,
-rich sample values for every type, and an independent reading of ROS messages."""
+"""What the ROS 2 tests share: a ROS node, the simulator and the bridge as subprocesses,
+spinning with a timeout, calls, rich sample values for every type, and an independent
+reading of ROS messages."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import msgspec
 
-from .conftest import ROOT
+from .conftest import ROOT, GatewayProcess, free_port
 
 
 class BridgeProcess:
@@ -47,6 +50,39 @@ class BridgeProcess:
                 self.proc.wait()
         self._log.close()
         return self.log_path.read_text()
+
+
+@contextlib.contextmanager
+def ros_node(name: str) -> Iterator[Any]:
+    """rclpy initialised, and one node of the test's (a module's fixture)."""
+    import rclpy
+    from rclpy.node import Node
+
+    rclpy.init()
+    node = Node(name)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+@contextlib.contextmanager
+def sim_and_bridge(folder: Path) -> Iterator[tuple[GatewayProcess, BridgeProcess]]:
+    """`rgw sim --speed 2` and `rgw ros2-bridge` on it, each ended by its pid; the
+    bridge must end cleanly (no traceback, no "terminate called")."""
+    gw = GatewayProcess(free_port(), folder, "--speed", "2", command="sim")
+    try:
+        gw.wait_ready(timeout=60)
+        br = BridgeProcess(gw.locator, folder / "bridge.log")
+        try:
+            br.wait_ready()
+            yield gw, br
+        finally:
+            log = br.stop()
+        assert "terminate called" not in log and "Traceback" not in log, log
+    finally:
+        gw.stop()
 
 
 def spin_until(node: Any, pred: Any, timeout: float = 20.0) -> bool:

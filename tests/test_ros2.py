@@ -28,34 +28,30 @@ import schemas as S  # noqa: E402
 from gateway.client import connect  # noqa: E402
 
 from .conftest import GatewayProcess, free_port  # noqa: E402
-from .ros2_helpers import BridgeProcess, call, expected_ros, ros_builtins, same, spin_until  # noqa: E402
+from .ros2_helpers import (  # noqa: E402
+    BridgeProcess,
+    call,
+    expected_ros,
+    ros_builtins,
+    ros_node,
+    same,
+    sim_and_bridge,
+    spin_until,
+)
 
 
 @pytest.fixture(scope="module")
 def ros() -> Iterator[Node]:
-    rclpy.init()
-    node = Node("robot_gateway_test")
-    try:
+    with ros_node("robot_gateway_test") as node:
         yield node
-    finally:
-        node.destroy_node()
-        rclpy.shutdown()
 
 
 @pytest.fixture(scope="module")
 def stack(
     tmp_path_factory: pytest.TempPathFactory, ros2_interfaces: Path
 ) -> Iterator[tuple[GatewayProcess, BridgeProcess]]:
-    d = tmp_path_factory.mktemp("ros2")
-    gw = GatewayProcess(free_port(), d, "--speed", "2", command="sim")
-    gw.wait_ready(timeout=60)
-    br = BridgeProcess(gw.locator, d / "bridge.log")
-    try:
-        br.wait_ready()
-        yield gw, br
-    finally:
-        br.stop()
-        gw.stop()
+    with sim_and_bridge(tmp_path_factory.mktemp("ros2")) as both:
+        yield both
 
 
 def test_joint_feedback_and_control(ros: Node, stack: Any) -> None:

@@ -47,7 +47,9 @@ from .ros2_helpers import (  # noqa: E402
     expected_ros,
     rich,
     ros_builtins,
+    ros_node,
     same,
+    sim_and_bridge,
     spin_until,
 )
 
@@ -76,31 +78,19 @@ def qos(e: Any) -> Any:
 
 @pytest.fixture(scope="module")
 def ros(ros2_interfaces: Path) -> Iterator[Node]:
-    rclpy.init()
-    node = Node("robot_gateway_endpoints_test")
-    try:
+    with ros_node("robot_gateway_endpoints_test") as node:
         yield node
-    finally:
-        node.destroy_node()
-        rclpy.shutdown()
 
 
 @pytest.fixture(scope="module")
 def stack(
     tmp_path_factory: pytest.TempPathFactory, ros: Node
 ) -> Iterator[tuple[GatewayProcess, BridgeProcess, Any]]:
-    d = tmp_path_factory.mktemp("ros2_endpoints")
-    gw = GatewayProcess(free_port(), d, "--speed", "2", command="sim")
-    gw.wait_ready(timeout=60)
-    br = BridgeProcess(gw.locator, d / "bridge.log")
-    try:
-        br.wait_ready()
-        with connect(gw.locator, timeout=20) as robot:
-            yield gw, br, robot
-    finally:
-        log = br.stop()
-        gw.stop()
-        assert "terminate called" not in log and "Traceback" not in log, log
+    with (
+        sim_and_bridge(tmp_path_factory.mktemp("ros2_endpoints")) as (gw, br),
+        connect(gw.locator, timeout=20) as robot,
+    ):
+        yield gw, br, robot
 
 
 def test_nothing_is_left_unbridged(stack: Any) -> None:
