@@ -24,6 +24,7 @@ from backends.sim import SimBackend
 from gateway.client import (
     AsyncGoal,
     AsyncMotion,
+    AsyncNavigation,
     AsyncReach,
     AsyncRobot,
     AsyncStream,
@@ -31,6 +32,7 @@ from gateway.client import (
     GatewayError,
     GoalFailed,
     Motion,
+    Navigation,
     Reach,
     Robot,
     Stream,
@@ -68,6 +70,7 @@ PAIRS = [
     (parts.Hand, aparts.AsyncHand),
     (parts.Gripper, aparts.AsyncGripper),
     (parts.Base, aparts.AsyncBase),
+    (Navigation, AsyncNavigation),
 ]
 #: Methods that never wait, sync in both faces.
 LOCAL = {"resolve", "available", "done", "try_recv", "latest", "stream", "close"}

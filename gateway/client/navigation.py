@@ -53,7 +53,7 @@ class Navigation:
         self.robot = robot
         self.target = (float(x), float(y), float(yaw))
         self.stamp = Time.now()
-        self.status: NavigationStatus | None = None
+        self._status: NavigationStatus | None = None
         self.refusal: Event | None = None
         self._cond = threading.Condition()
         n = robot.node
@@ -87,7 +87,7 @@ class Navigation:
         if s.goal_stamp != self.stamp:
             return
         with self._cond:
-            self.status = s
+            self._status = s
             self._cond.notify_all()
         if s.state in NAV_TERMINAL:
             self._close()
@@ -97,7 +97,7 @@ class Navigation:
         if not e.source.endswith(GOAL) or e.code in END_CODES:
             return
         with self._cond:
-            if self.status is None and self.refusal is None:
+            if self._status is None and self.refusal is None:
                 self.refusal = e
                 self._cond.notify_all()
 
@@ -109,8 +109,13 @@ class Navigation:
                 s.undeclare()
 
     @property
+    def status(self) -> NavigationStatus | None:
+        """The newest NavigationStatus of this goal (None before the first)."""
+        return self._status
+
+    @property
     def goal_id(self) -> int:
-        return self.status.goal_id if self.status is not None else 0
+        return self._status.goal_id if self._status is not None else 0
 
     @property
     def state(self) -> str:
