@@ -1,6 +1,6 @@
 """The navigation stack: estimator cost and what it costs the 1 kHz loop.
 
-    python bench/navigation.py [--seconds 20]
+    python bench/navigation.py [--seconds 20] [--only planner|navigating]
 
 Runs of the sim at ``speed=0`` (as fast as it can), the base turning in place at 0.4
 rad/s by ``/control/cmd_vel`` (so the filter and SLAM update on every scan): without the
@@ -9,7 +9,10 @@ map ``room``, and with mapping. For each: the control loop proper per cycle (rea
 controller, write, as bench/control.py measures it), median and p99 (goal: p99 < 1 ms),
 and the headless real-time factor (goal: >= 2x with localization); with the stack, the
 estimator's time per scan in its own process (particle filter or SLAM update), median
-and p95.
+and p95. ``navigating``: goals to and fro through the doorway by
+``robot.base.navigate_to``, the same loop figures, the plan time and the controller's
+tick in the estimators' process, and the control rate in the robot's time (goal: >= 20
+Hz). Before the runs, the global planner alone on the room map (goal: <= 50 ms).
 """
 
 from __future__ import annotations
@@ -57,7 +60,15 @@ def run(what: str, seconds: float, port: int) -> None:
             time.sleep(1.0)
             b.control_times = []
             wall0, sim0 = time.perf_counter(), b.robot.time
+            goals = 0
             while time.perf_counter() - wall0 < seconds:
+                if what == "navigating":  # to and fro through the doorway
+                    x, y, yaw = TRIP[goals % len(TRIP)]
+                    goals += 1
+                    nav = robot.base.navigate_to(x, y, yaw)
+                    nav.wait(max(0.1, seconds - (time.perf_counter() - wall0)))
+                    nav.cancel()
+                    continue
                 robot.publish("/control/cmd_vel", {"angular": {"z": 0.4}})
                 time.sleep(0.05)
             rtf = (b.robot.time - sim0) / (time.perf_counter() - wall0)
@@ -66,20 +77,66 @@ def run(what: str, seconds: float, port: int) -> None:
             line = f"- {what}: control loop {us(ct)}, real-time factor {rtf:.1f}x"
             if stack is not None and stack.engine is not None:
                 ut = stack.engine.call("update_times")
-                kind = "particle filter update" if what == "localization" else "SLAM update"
+                kind = "SLAM update" if what == "mapping" else "particle filter update"
                 line += f"; {kind} per scan: {ms(ut)}"
+            if what == "navigating" and stack is not None and stack.engine is not None:
+                st = stack.engine.call("nav_stats")
+                navr = next(p for p in gw.providers if type(p).__name__ == "Navigator")
+                ticks = np.diff(np.asarray(navr.cmd_times))
+                ticks = ticks[ticks < 1.0]  # not the pauses between goals
+                line += (
+                    f"; {goals} goals; plans in the process {ms(st['plan_s'])}; controller "
+                    f"tick {ms(st['tick_s'])}; control rate {1 / np.median(ticks):.1f} Hz "
+                    f"of the robot's time (p95 interval {np.percentile(ticks, 95) * 1e3:.0f} ms)"
+                )
             print(line, flush=True)
     finally:
         gw.close()
+
+
+TRIP = ((3.8, -0.25, 0.6), (0.0, 0.0, 0.0))
+
+
+def planner(repeats: int) -> None:
+    """The global planner alone on the room's reference map (5 cm), goals through the
+    doorway and across the room, from the start pose."""
+    from backends.navstack.costmap import Costmap
+    from backends.navstack.planner import GlobalPlanner
+    from backends.sim.reference_map import reference_map, scene_model
+
+    grid = reference_map(scene_model("room"))
+    t0 = time.perf_counter()
+    cm = Costmap(grid)
+    build = time.perf_counter() - t0
+    pl = GlobalPlanner()
+    times: list[float] = []
+    for _ in range(repeats):
+        for goal in ((3.8, -0.25), (4.0, 1.5), (-2.2, -2.0), (-2.0, 2.2), (4.3, -0.5)):
+            t0 = time.perf_counter()
+            pl.plan(cm, (0.0, 0.0), goal)
+            times.append(time.perf_counter() - t0)
+    h, w = grid.cells.shape
+    print(
+        f"- global plan on the room map ({w} x {h} cells at {grid.resolution} m): "
+        f"{ms(times).replace('scans', 'plans')}; costmap build {build * 1e3:.1f} ms",
+        flush=True,
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--port", type=int, default=7461)
+    ap.add_argument("--only", choices=("planner", "navigating"), default=None)
     a = ap.parse_args()
     print(f"# navigation: {machine()}")
-    for what in ("baseline", "localization", "mapping", "baseline"):
+    planner(10)
+    if a.only == "planner":
+        return
+    runs = ("baseline", "navigating", "baseline")
+    if a.only is None:
+        runs = ("baseline", "localization", "mapping", "navigating", "baseline")
+    for what in runs:
         run(what, a.seconds, a.port)
 
 

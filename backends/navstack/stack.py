@@ -8,7 +8,8 @@ process (:class:`~.worker.EngineProcess`), and publishes what comes back:
 localization or mapping runs, ruling 14), the ``map`` -> ``odom`` transform on ``/tf``
 with it, and ``/map`` (the loaded map, or the one being built) on change and once a
 second. It is the :class:`~gateway.supervisor.NodeHost` of ``mapping_node`` and
-``localization_node``; the service providers (:mod:`.map_manager`, :mod:`.mapping_node`,
+``localization_node`` (and of the nodes other providers add: ``navigation``); the map
+services are in :mod:`.map_ops`; the service providers (:mod:`.map_manager`, :mod:`.mapping_node`,
 :mod:`.localization_node`) call its methods. What must survive a restart (the loaded
 map) is in ``navstack.json`` beside the maps, written atomically.
 """
@@ -44,9 +45,12 @@ from schemas import (
 )
 
 from .engine import covariance3
+from .map_ops import MapOps, NavError
 from .map_store import GridMap, MapError, MapStore
 from .se2 import Pose2, compose, inverse, yaw_of_quaternion
 from .worker import EngineError, EngineProcess
+
+__all__ = ["NavError", "NavStack"]
 
 log = logging.getLogger("robot_gateway.navstack")
 
@@ -57,10 +61,6 @@ START_COVARIANCE: Final = np.diag([0.1**2, 0.1**2, math.radians(5.0) ** 2])
 MIN_COVARIANCE: Final = np.diag([0.01**2, 0.01**2, math.radians(0.5) ** 2])
 
 
-class NavError(Exception):
-    """A well-formed request that cannot be done now; the message says why."""
-
-
 def _yaw_q(yaw: float) -> Quaternion:
     return Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
@@ -69,7 +69,7 @@ def _pose_msg(p: Pose2) -> Pose:
     return Pose(position=Point(x=p[0], y=p[1]), orientation=_yaw_q(p[2]))
 
 
-class NavStack(Provider):
+class NavStack(MapOps, Provider):
     provides = frozenset({POSE})
     extra_topics = (("/map", "state"), ("/tf", "state"))
 
@@ -407,85 +407,3 @@ class NavStack(Provider):
             if od is not None:
                 self._map_odom = compose(p, inverse(od[1]))
             return f"relocalized at ({p[0]:.2f}, {p[1]:.2f}, {math.degrees(p[2]):.1f} deg)"
-
-    # --- mapping ----------------------------------------------------------------------
-
-    def set_map_name(self, name: str) -> str:
-        with self._lock:
-            self.require("mapping_node")
-            if self.store.exists(name) or (self.store.folder / f"{name}.yaml").exists():
-                raise NavError(
-                    f"a map named {name!r} exists already: remove it first, or pick another name"
-                )
-            if self.saving:
-                raise NavError(f"the map {self.saving!r} is being saved")
-            self.map_name = name
-            return f"the next map is saved as {name!r}"
-
-    def start_mapping(self) -> str:
-        with self._lock:
-            self.require("mapping_node")
-            if self.mapping:
-                raise NavError(
-                    f"mapping runs already (map {self.map_name!r}); finish_mapping first"
-                )
-            if not self.map_name:
-                raise NavError("no map name: call /mapping_node/set_map_name first")
-            self._engine().call("start_mapping")
-            self.localizing = False
-            self.mapping = True
-            self._map_odom = None
-            self._built = None
-            return f"mapping started (map {self.map_name!r})"
-
-    def finish_mapping(self) -> str:
-        with self._lock:
-            self.require("mapping_node")
-            if not self.mapping or not self.map_name:
-                raise NavError("mapping is not running: start_mapping first")
-            name = self.map_name
-            self.saving = name
-        try:
-            grid: GridMap = self._engine().call("finish_mapping", timeout=120.0)
-            path = self.store.save(name, grid)
-        except (EngineError, MapError, ValueError) as e:
-            with self._lock:
-                self.saving = None
-            raise NavError(f"the map {name!r} was not saved: {e}; mapping goes on") from e
-        with self._lock:
-            self.saving = None
-            self._stop_estimators()
-            self.mapping = False
-            self.map_name = None
-            self._built = None
-            self._map_changed.set()
-        size = f"{grid.width} x {grid.height} cells at {grid.resolution} m"
-        return f"saved the map {name!r} ({size}) to {path}"
-
-    # --- maps -------------------------------------------------------------------------
-
-    def load_map(self, name: str) -> str:
-        with self._lock:
-            try:
-                grid = self.store.load(name)
-            except MapError as e:
-                raise NavError(str(e)) from e
-            self._set_loaded(name, grid)
-            self._save_state()
-            if self.localizing:
-                return f"loaded {name!r}; " + self._start_localization()
-            return f"loaded {name!r}"
-
-    def remove_map(self, name: str) -> str:
-        with self._lock:
-            if name == self.loaded:
-                raise NavError(
-                    f"{name!r} is the map loaded for localization: load another map first"
-                )
-            if name == self.saving:
-                raise NavError(f"{name!r} is being saved")
-            try:
-                self.store.remove(name)
-            except MapError as e:
-                raise NavError(str(e)) from e
-            return f"removed {name!r}"
