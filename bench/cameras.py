@@ -1,6 +1,7 @@
 """The cameras: render time, JPEG, idle cost, streams under load, frame latency.
 
     python bench/cameras.py [--seconds 10] [--only render,jpeg,idle,streams]
+        [--transports shm,zenoh,off] [--rounds 2]
 
 * render: one frame per camera and size (colour, and colour + depth in one pass), in
   this process with MuJoCo on offscreen OpenGL (``MUJOCO_GL``, default egl);
@@ -11,7 +12,9 @@
   another process subscribes to the four head and chassis colour streams at 640x480 and
   15 Hz: each stream's rate, the frame latency (the attachment's capture time to
   arrival) and the control loop's p99 (as bench/control.py measures it: read,
-  controller, write), against windows with nobody watching before and after.
+  controller, write), against windows with nobody watching before and after; and the
+  renderer's own profile (``RGW_CAMERA_PROFILE``: time per stage, its CPU per frame).
+  ``--transports shm,zenoh,off --rounds 2`` compares how images travel, interleaved.
 """
 
 from __future__ import annotations
@@ -174,13 +177,32 @@ def _p99(xs: list[float]) -> str:
     return f"median {np.median(a):.0f} us, p99 {np.percentile(a, 99):.0f} us ({len(a)} cycles)"
 
 
-def streams(seconds: float, size: str = "640x480", rate: int = 15) -> None:
+def _zenoh_config(folder: str, transport: str) -> str | None:
+    """``off``: a Zenoh configuration file with shared memory off, for the gateway and
+    so for its renderer (which takes the gateway's file); otherwise Zenoh's defaults."""
+    if transport != "off":
+        return None
+    path = Path(folder) / "no-shm.json5"
+    path.write_text("{transport: {shared_memory: {enabled: false}}}\n")
+    return str(path)
+
+
+def streams(seconds: float, transport: str = "shm", size: str = "640x480", rate: int = 15) -> None:
+    """``transport``: ``shm`` (the renderer's own shared-memory pool, the default),
+    ``zenoh`` (plain bytes from the renderer; Zenoh's own transport pool carries them
+    locally), ``off`` (shared memory off: TCP all the way)."""
     port = free_port()
     loc = f"tcp/127.0.0.1:{port}"
+    os.environ.setdefault("RGW_CAMERA_PROFILE", str(seconds))
     b = SimBackend(speed=1.0, cameras=parse_overrides([f"all={size}@{rate}"]))
-    gw = Gateway(b, listen=[loc])
+    assert b.cameras is not None
+    b.cameras.shared_memory = transport == "shm"
+    folder = tempfile.TemporaryDirectory()
+    log = Path(folder.name) / "renderer.log"
+    b.cameras.stderr = log.open("w")
+    gw = Gateway(b, listen=[loc], config_file=_zenoh_config(folder.name, transport))
+    load = []
     try:
-        assert b.cameras is not None
         b.cameras.wait_ready()
         time.sleep(2.0)
 
@@ -188,6 +210,7 @@ def streams(seconds: float, size: str = "640x480", rate: int = 15) -> None:
             b.control_times = []
             time.sleep(seconds)
             out, b.control_times = b.control_times, None
+            load.append(os.getloadavg()[0])
             return out
 
         before = window()
@@ -206,7 +229,14 @@ def streams(seconds: float, size: str = "640x480", rate: int = 15) -> None:
         after = window()
     finally:
         gw.close()
-    print(f"## four colour streams, {size} @ {rate} Hz, {seconds:.0f} s windows")
+        b.cameras.stderr.close()
+    lines = log.read_text().splitlines()
+    profile = [ln.split("profile ", 1)[1] for ln in lines if "profile " in ln]
+    folder.cleanup()
+    print(
+        f"## four colour streams, {size} @ {rate} Hz, {seconds:.0f} s windows, images: "
+        f"{transport}; {b.cameras.describe()}; load average {', '.join(f'{x:.1f}' for x in load)}"
+    )
     for k, v in stats.items():
         med, p95 = v["lat_ms_med"], v["lat_ms_p95"]
         lat = f"latency median {med:.0f} ms, p95 {p95:.0f} ms" if med is not None else "no frames"
@@ -214,12 +244,20 @@ def streams(seconds: float, size: str = "640x480", rate: int = 15) -> None:
     print(f"loop, nobody watching (before): {_p99(before)}")
     print(f"loop, four streams watched:     {_p99(watched)}")
     print(f"loop, nobody watching (after):  {_p99(after)}")
+    for line in profile:
+        print(f"renderer {line}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--only", default="render,jpeg,idle,streams")
+    ap.add_argument(
+        "--transports",
+        default="shm",
+        help="streams: how images travel, comma-separated, run in turn: shm, zenoh, off",
+    )
+    ap.add_argument("--rounds", type=int, default=1, help="streams: times each transport runs")
     args = ap.parse_args()
     what = set(args.only.split(","))
     print(machine())
@@ -230,7 +268,9 @@ def main() -> None:
     if "idle" in what:
         idle(args.seconds)
     if "streams" in what:
-        streams(args.seconds)
+        for _ in range(args.rounds):
+            for transport in args.transports.split(","):
+                streams(args.seconds, transport)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,14 @@
 rclpy (Fast DDS), in one run.
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST python bench/image_transport.py [--frames 150]
+        [--modes zenoh-tcp,zenoh,zenoh-shm,rclpy,rclpy-best-effort] [--hop]
+
+Zenoh modes: ``zenoh-tcp`` with shared memory off on both sessions (what a subscriber on
+another host gets), ``zenoh`` with Zenoh's defaults (shared memory on: Zenoh copies a
+large payload into its own transport pool), ``zenoh-shm`` with the payload written into
+the publisher's own ``ShmProvider`` pool, as the cameras' renderer does. ``--hop`` puts a
+third session between them, a peer that both connect to as clients: the renderer's
+path (renderer, gateway, client).
 
 Each mode runs a publisher process and a subscriber process; the publisher sends
 ``--frames`` frames at ``--rate`` Hz (after a warm-up) with its wall-clock send time
@@ -30,7 +38,7 @@ import json, struct, sys, time
 sys.path.insert(0, sys.argv[1])
 W, H = 640, 480
 mode, role, where = sys.argv[2], sys.argv[3], sys.argv[4]
-frames, rate = int(sys.argv[5]), float(sys.argv[6])
+frames, rate, hop = int(sys.argv[5]), float(sys.argv[6]), sys.argv[7] == "hop"
 """
 
 _ZENOH = (
@@ -43,8 +51,9 @@ conf = zenoh.Config()
 conf.insert_json5("scouting/multicast/enabled", "false")
 conf.insert_json5("scouting/gossip/enabled", "false")
 shm = mode == "zenoh-shm"
-conf.insert_json5("transport/shared_memory/enabled", "true" if shm else "false")
-if role == "pub":
+if mode == "zenoh-tcp":
+    conf.insert_json5("transport/shared_memory/enabled", "false")
+if role == "mid" or (role == "pub" and not hop):
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("listen/endpoints", json.dumps([where]))
 else:
@@ -57,7 +66,10 @@ for _ in range(200):  # the client's session fails at once while the peer is not
     except zenoh.ZError:
         time.sleep(0.05)
 with s:
-    if role == "sub":
+    if role == "mid":
+        print("ready", flush=True)
+        sys.stdin.readline()
+    elif role == "sub":
         lat = []
         def cb(smp):
             now = time.time_ns()
@@ -150,12 +162,19 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def run(mode: str, frames: int, rate: float) -> list[float]:
+def run(mode: str, frames: int, rate: float, hop: bool = False) -> list[float]:
     code = _ROS if mode.startswith("rclpy") else _ZENOH
     where = f"tcp/127.0.0.1:{free_port()}"
     args = [str(ROOT), mode]
-    tail = [where, str(frames), str(rate)]
-    if not mode.startswith("rclpy"):  # the publisher listens, the subscriber connects
+    tail = [where, str(frames), str(rate), "hop" if hop else "direct"]
+    mid = None
+    if hop and not mode.startswith("rclpy"):
+        mid = subprocess.Popen(
+            [sys.executable, "-c", code, *args, "mid", *tail],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        assert mid.stdout is not None and mid.stdout.readline().strip() == "ready"
+    if not mode.startswith("rclpy"):  # the publisher (or the hop) listens
         pub = subprocess.Popen([sys.executable, "-c", code, *args, "pub", *tail])
         sub = subprocess.Popen(
             [sys.executable, "-c", code, *args, "sub", *tail],
@@ -176,6 +195,9 @@ def run(mode: str, frames: int, rate: float) -> list[float]:
         lat = json.loads(sub.stdout.readline())
         sub.wait(30)
     finally:
+        if mid is not None and mid.stdin is not None:
+            mid.stdin.close()
+            mid.wait(30)
         for p in (pub, sub):
             if p.poll() is None:
                 p.kill()
@@ -187,23 +209,29 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--rate", type=float, default=15.0)
-    ap.add_argument("--modes", default="zenoh,zenoh-shm,rclpy,rclpy-best-effort")
+    ap.add_argument("--modes", default="zenoh-tcp,zenoh,zenoh-shm,rclpy,rclpy-best-effort")
+    ap.add_argument("--hop", action="store_true", help="Zenoh through a peer in between")
+    ap.add_argument("--rounds", type=int, default=2, help="times each mode runs, interleaved")
     args = ap.parse_args()
     import numpy as np
 
     modes = args.modes.split(",")
     results: dict[str, list[float]] = {m: [] for m in modes}
-    for _ in range(2):
+    for _ in range(args.rounds):
         for m in modes:
-            results[m] += run(m, args.frames, args.rate)
-    print(f"# 640x480 rgb8 (921600 B) across processes at {args.rate:g} Hz, {args.frames} x 2")
+            results[m] += run(m, args.frames, args.rate, args.hop)
+    via = ", Zenoh through a peer in between" if args.hop else ""
+    print(
+        f"# 640x480 rgb8 (921600 B) across processes at {args.rate:g} Hz, "
+        f"{args.frames} x {args.rounds}{via}; load average {os.getloadavg()[0]:.1f}"
+    )
     for m, lat in results.items():
         a = np.array(lat)
         if not len(a):
-            print(f"{m:10s} received    0")
+            print(f"{m:17s} received    0")
             continue
         print(
-            f"{m:10s} received {len(a):4d}  latency median {np.median(a):6.2f} ms, "
+            f"{m:17s} received {len(a):4d}  latency median {np.median(a):6.2f} ms, "
             f"p95 {np.percentile(a, 95):6.2f} ms"
         )
 

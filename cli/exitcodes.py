@@ -25,7 +25,8 @@ NO_GATEWAY: Final = 6
 TIMEOUT: Final = 7
 """Nothing came within ``--timeout``: no reply, no result, no message."""
 CANNOT_SERVE: Final = 8
-"""``rgw serve``/``rgw sim`` could not start: the port is in use or ``--listen`` is bad."""
+"""``rgw serve``/``rgw sim`` could not start: the port is in use, ``--listen`` is bad, or
+the simulated cameras have no OpenGL (``rgw sim --no-cameras`` runs without them)."""
 
 MEANINGS: Final = {
     OK: "succeeded",
@@ -36,7 +37,7 @@ MEANINGS: Final = {
     UNAVAILABLE: "unavailable (the gateway cannot serve that now)",
     NO_GATEWAY: "no gateway at the locator",
     TIMEOUT: "timed out (--timeout)",
-    CANNOT_SERVE: "the gateway could not start (port in use, bad --listen)",
+    CANNOT_SERVE: "the gateway could not start (port in use, bad --listen, no OpenGL)",
 }
 
 

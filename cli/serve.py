@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import os
 import signal
 import socket
 import threading
@@ -199,6 +200,41 @@ def check_listen(locs: list[str]) -> None:
                 raise CliError(f"cannot listen on {loc}: {e.strerror or e}", CANNOT_SERVE) from None
 
 
+def import_mujoco() -> None:
+    """Import MuJoCo, which loads the OpenGL platform ``MUJOCO_GL`` names as it does: an
+    unknown or missing one fails there, with a traceback from deep inside PyOpenGL."""
+    gl = os.environ.get("MUJOCO_GL")
+    try:
+        import mujoco  # noqa: F401
+    except Exception as e:
+        if gl is None:
+            raise
+        raise CliError(
+            f"MuJoCo cannot load the OpenGL platform MUJOCO_GL={gl} ({type(e).__name__}: {e}); "
+            "set MUJOCO_GL=egl (headless; Debian: libegl1 libgl1-mesa-dri) or unset it",
+            CANNOT_SERVE,
+        ) from None
+
+
+def wait_for_cameras(backend: Any) -> str | None:
+    """Wait for the simulated cameras' renderer (None: no cameras); CANNOT_SERVE, with
+    the cause and the way out, when it cannot start (no OpenGL, say): a robot developer
+    who did not ask for ``--no-cameras`` expects cameras, not silent topics."""
+    cameras = getattr(backend, "cameras", None)
+    if cameras is None:
+        return None
+    from backends.sim.cameras import CamerasUnavailable
+
+    try:
+        cameras.wait_ready()
+    except CamerasUnavailable as e:
+        raise CliError(
+            f"the cameras cannot start: {e}; or run without them: rgw sim --no-cameras",
+            CANNOT_SERVE,
+        ) from None
+    return str(cameras.describe())
+
+
 def state_dir(args: argparse.Namespace, backend: str) -> Path:
     """``--state-dir``, or one per backend and namespace under the platform's user state
     directory (platformdirs), so the sim, the robot and a fleet's gateways never share."""
@@ -211,6 +247,8 @@ def state_dir(args: argparse.Namespace, backend: str) -> Path:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
+    if args.command == "sim" or getattr(args, "backend", "none") != "none":
+        import_mujoco()
     from backends import BACKENDS
 
     try:
@@ -274,6 +312,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise CliError(f"--zenoh-config: {e}", CANNOT_SERVE) from None
     except zenoh.ZError as e:
         raise CliError(f"cannot serve on {', '.join(listen)}: {plain(e)}", CANNOT_SERVE) from None
+    try:
+        cameras = wait_for_cameras(backend)
+    except CliError:
+        gw.close()
+        raise
     viewer = None
     if getattr(args, "viewer", False):
         from backends.sim.viewer import Viewer
@@ -294,6 +337,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         + f", state in {gw.state_dir}",
         flush=True,
     )
+    if cameras is not None:
+        print(f"robot-gateway: cameras: {cameras}", flush=True)
     try:
         stop.wait()
     finally:

@@ -8,6 +8,7 @@ gateway starts for the topic tests. Sizes and rates are small so the suite stays
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 import threading
@@ -26,6 +27,7 @@ from backends.sim import SimBackend, world
 from backends.sim.cameras.calibration import Intrinsics, stereo_calibration
 from backends.sim.cameras.model import sensor_model
 from backends.sim.cameras.render import Renderer
+from backends.sim.cameras.shm import SharedImages, enabled
 from gateway.robot import HOME, mjcf
 from gateway.robot.cameras import (
     RIG,
@@ -38,6 +40,7 @@ from gateway.robot.cameras import (
 )
 from gateway.server import Gateway
 from gateway.transport import CODEC, open_session
+from gateway.transport.config import make_config
 from schemas import JOINT_NAMES, CameraInfo, CompressedImage, Image, String, extras
 from schemas.cameras import StereoCalibration
 
@@ -91,6 +94,35 @@ def re_escape(s: str) -> str:
     import re
 
     return re.escape(s)
+
+
+def test_rgw_sim_without_opengl_stops_at_start_and_says_how_to_fix(tmp_path: Path) -> None:
+    """Cameras asked for (the default) but no OpenGL context to be had (an EGL device
+    that does not exist): ``rgw sim`` ends at start-up, with the cause and both ways out,
+    instead of serving silent camera topics."""
+    from cli.exitcodes import CANNOT_SERVE
+
+    env = {**os.environ, "MUJOCO_GL": "egl", "MUJOCO_EGL_DEVICE_ID": "99"}
+    r = subprocess.run(
+        [sys.executable, "-m", "cli.main", "sim", "--listen", locator(free_port()),
+         "--state-dir", str(tmp_path)],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == CANNOT_SERVE, r.stderr[-2000:]
+    last = r.stderr.strip().splitlines()[-1]
+    assert "the cameras cannot start" in last and "OpenGL context" in last, last
+    assert "MUJOCO_EGL_DEVICE_ID" in last  # the cause, as EGL gave it
+    assert "MUJOCO_GL=egl" in last and "rgw sim --no-cameras" in last  # the ways out
+    # a MUJOCO_GL that MuJoCo cannot even import breaks every process, cameras or not
+    env["MUJOCO_GL"] = "nonsense"
+    r = subprocess.run(
+        [sys.executable, "-m", "cli.main", "sim", "--no-cameras", "--listen",
+         locator(free_port()), "--state-dir", str(tmp_path)],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert r.returncode == CANNOT_SERVE, r.stderr[-2000:]
+    last = r.stderr.strip().splitlines()[-1]
+    assert "MUJOCO_GL=nonsense" in last and "set MUJOCO_GL=egl" in last, last
 
 
 def test_bad_camera_setting_stops_rgw_sim_at_start(tmp_path: Path) -> None:
@@ -389,3 +421,57 @@ def test_slow_and_latest_only_subscribers(sim_with_cameras: Any) -> None:
         stuck.set()
         for sub in [*subs, ring]:
             sub.undeclare()
+
+
+# --- images through Zenoh shared memory ------------------------------------------------
+
+
+def test_frames_travel_in_shared_memory_and_as_bytes_to_a_remote(sim_with_cameras: Any) -> None:
+    """The renderer (its own process) writes images into its Zenoh shared-memory pool: a
+    local subscriber receives the frame as a shared-memory buffer, through the gateway's
+    session; a session with shared memory off (as a client on another host is) receives
+    the same topic as plain bytes that the gateway copies out for it."""
+    import zenoh
+
+    backend, loc = sim_with_cameras
+    assert backend.cameras.shm_pool >= 16 << 20, backend.cameras.describe()
+    remote = make_config("client", connect=[loc])
+    remote.insert_json5("transport/shared_memory/enabled", "false")
+    got: dict[str, list[tuple[bool, bytes]]] = {"local": [], "remote": []}
+
+    def on(where: str) -> Any:
+        def f(smp: Any) -> None:
+            got[where].append((smp.payload.as_shm() is not None, smp.payload.to_bytes()))
+
+        return f
+
+    with open_session("client", connect=[loc]) as s, zenoh.open(remote) as r:
+        subs = [
+            s.declare_subscriber("orbbec/front/depth", on("local")),
+            r.declare_subscriber("orbbec/front/depth", on("remote")),
+        ]
+        assert wait_until(lambda: min(map(len, got.values())) >= 2, timeout=30), got.keys()
+        for sub in subs:
+            sub.undeclare()
+    spec = backend.cameras.rig.camera("orbbec_front")
+    for where, in_shm in (("local", True), ("remote", False)):
+        for mapped, payload in got[where]:
+            assert mapped is in_shm, where
+            img = CODEC.decode(payload, Image, "msgpack")
+            assert (img.width, img.height, img.encoding) == (spec.width, spec.height, "16UC1")
+            _plausible_depth(img, *spec.depth)
+
+
+def test_a_full_shared_memory_pool_falls_back_to_bytes() -> None:
+    """Allocation never waits: a frame that does not fit goes out as plain bytes."""
+    import zenoh
+
+    pool = SharedImages(1 << 20)
+    small = pool.wrap(b"x" * 4096)
+    assert not isinstance(small, bytes) and pool.sent == 1
+    big = b"y" * (2 << 20)
+    assert pool.wrap(big) is big and pool.fallbacks == 1
+    off = zenoh.Config()
+    assert enabled(off)  # Zenoh's default
+    off.insert_json5("transport/shared_memory/enabled", "false")
+    assert not enabled(off) and SharedImages.open(off, 1 << 20) is None

@@ -217,3 +217,25 @@ def test_an_operator_moves_the_robot_and_nobody_but_the_gateway_publishes_state(
                 time.sleep(0.02)
             assert fake_seen.wait(3.0), "the rule is what stops a spoofer, not a broken path"
         sub.undeclare()
+
+
+def test_camera_frames_come_through_the_tls_gateway(secure: Secure) -> None:
+    """The cameras' renderer joins the TLS-only gateway with the gateway's configuration
+    (TLS, and the gateway's own user, whose role may publish the robot's topics): a
+    viewer receives a camera frame, and the gateway said at start how images travel."""
+    got: list[tuple[bool, bytes]] = []
+
+    def on(sample: zenoh.Sample) -> None:
+        got.append((sample.payload.as_shm() is not None, sample.payload.to_bytes()))
+
+    log = secure.folder / "gateway.log"
+    with secure.session("viewer") as v:
+        sub = v.declare_subscriber("orbbec/rear/rgb", on)
+        try:
+            assert wait_until(lambda: got, 60, 0.05), log.read_text()[-3000:]
+        finally:
+            sub.undeclare()
+    img = msgspec.msgpack.decode(got[0][1])
+    assert (img["width"], img["height"], img["encoding"]) == (640, 480, "rgb8")
+    assert len(img["data"]) == 640 * 480 * 3 and img["header"]["frame_id"]
+    assert "robot-gateway: cameras: renderer ready" in log.read_text()

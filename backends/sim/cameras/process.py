@@ -3,11 +3,12 @@
 It reads its settings (:class:`Settings`, MessagePack) on stdin, builds its own copy of
 the simulation's model with the rig's cameras, opens an offscreen OpenGL context and a
 Zenoh session of its own (client of the gateway, with the gateway's namespace, encoding
-and Zenoh configuration), declares a publisher per camera topic and answers ``ready``
-(or ``error MESSAGE``) on stdout. Then, while a topic of a camera has a subscriber
-(Zenoh's matching status), it renders that camera at its rate in simulated time from
-the state the simulation hands it (:class:`~.feed.StateFeed`), and publishes. While
-nothing subscribes it sleeps. It exits when its stdin closes (the gateway stopped or
+and Zenoh configuration), declares a publisher per camera topic and answers on stdout
+``ready {"shm": N}`` (N: the bytes of its shared-memory pool for images, 0 for plain
+bytes) or ``error MESSAGE``. Then, while a topic of a camera has a subscriber (Zenoh's
+matching status), it renders that camera at its rate in simulated time from the state
+the simulation hands it (:class:`~.feed.StateFeed`), and publishes. While nothing
+subscribes it sleeps. It exits when its stdin closes (the gateway stopped or
 died).
 
 It runs at a lower CPU priority (nice 10) than the gateway, whose 1 kHz loop must never
@@ -16,6 +17,7 @@ wait for a frame.
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import sys
@@ -60,7 +62,7 @@ def main() -> int:
         server.wake()
 
     threading.Thread(target=watch_stdin, name="stdin-eof", daemon=True).start()
-    _answer("ready")
+    _answer("ready " + json.dumps({"shm": server.shm.size if server.shm else 0}))
     try:
         server.run(stop)
     finally:

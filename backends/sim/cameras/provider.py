@@ -14,6 +14,7 @@ address becomes the loopback), with the gateway's configuration file if it has o
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import os
 import re
@@ -21,7 +22,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Sequence
-from typing import Any
+from typing import IO, Any
 
 import msgspec
 import mujoco
@@ -81,6 +82,12 @@ class SimCameras:
         self.error: str | None = None
         self._stopping = False
         self._hub: Any = None
+        #: images through Zenoh shared memory where the gateway's session has it on
+        self.shared_memory = True
+        #: the renderer's shared-memory pool for images (bytes; 0: plain bytes)
+        self.shm_pool = 0
+        #: where the renderer's log goes (None: the gateway's stderr)
+        self.stderr: IO[str] | None = None
 
     def serve(self, robot: Any) -> None:
         """The loop's hook: hand the renderer the state if it asked."""
@@ -95,6 +102,7 @@ class SimCameras:
             config_file=node.config_file,
             namespace=node.namespace,
             output_format=node.output_format,
+            shared_memory=self.shared_memory,
         )
         settings = Settings(
             xml=self.xml,
@@ -113,6 +121,7 @@ class SimCameras:
             [sys.executable, "-m", "backends.sim.cameras.process"],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
+            stderr=self.stderr,
             env=env,
         )
         blob = msgspec.msgpack.encode(settings)
@@ -125,8 +134,10 @@ class SimCameras:
         proc = self.proc
         assert proc is not None and proc.stdout is not None
         line = proc.stdout.readline().decode("utf-8", "replace").strip()
-        if line == "ready":
-            log.info("cameras: renderer ready (pid %d)", proc.pid)
+        if line.startswith("ready"):
+            with contextlib.suppress(ValueError, TypeError, AttributeError):
+                self.shm_pool = int(json.loads(line.removeprefix("ready") or "{}").get("shm", 0))
+            log.info("cameras: %s", self.describe())
             self.ready.set()
         else:
             self.error = line.removeprefix("error ").strip() or "the renderer exited at start"
@@ -144,6 +155,16 @@ class SimCameras:
         if hub is not None:
             with contextlib.suppress(Exception):  # the gateway is closing
                 hub.report("/camera/left_eye", "unavailable", f"cameras: {message}")
+
+    def describe(self) -> str:
+        """One line on the running renderer: its pid and how its images travel."""
+        pid = self.proc.pid if self.proc is not None else 0
+        how = (
+            f"through Zenoh shared memory to local subscribers ({self.shm_pool >> 20} MiB pool)"
+            if self.shm_pool
+            else "as plain bytes"
+        )
+        return f"renderer ready (pid {pid}), images {how}"
 
     def wait_ready(self, timeout: float = _STARTUP_TIMEOUT) -> None:
         """Block until the renderer is up; raise CamerasUnavailable with its reason."""

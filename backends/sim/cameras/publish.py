@@ -13,6 +13,7 @@ which the state it shows was taken, so a subscriber can measure the frame's late
 from __future__ import annotations
 
 import logging
+import os
 import struct
 import threading
 import time
@@ -24,7 +25,7 @@ import numpy as np
 import simplejpeg
 import zenoh
 
-from gateway.robot.cameras import CameraSpec
+from gateway.robot.cameras import CameraSpec, Rig
 from gateway.transport.codec import CODEC, Format
 from gateway.transport.keys import key_of
 from gateway.transport.node import QOS, encoding_of
@@ -35,11 +36,13 @@ from .feed import StateFeed
 from .model import sensor_model
 from .render import Renderer, depth_mm, downscale
 from .settings import Settings, zenoh_config
+from .shm import SharedImages, pool_size
 
 log = logging.getLogger("robot_gateway.cameras")
 
 JPEG_QUALITY: Final = 85
 CALIB_PERIOD: Final = 1.0  # s (wall) between two calibration messages while watched
+_IMAGES: Final = frozenset({"rgb", "depth", "resize", "jpeg"})
 _QOS: Final = {
     "rgb": "image",
     "depth": "image",
@@ -59,11 +62,18 @@ class _Topic:
     """One publisher, and whether anything subscribes to it now."""
 
     def __init__(
-        self, session: zenoh.Session, key: str, kind: str, fmt: Format, wake: threading.Event
+        self,
+        session: zenoh.Session,
+        key: str,
+        kind: str,
+        fmt: Format,
+        wake: threading.Event,
+        shm: SharedImages | None = None,
     ) -> None:
         self.kind = kind
         self.key = key
         self._wake = wake
+        self._shm = shm if kind in _IMAGES else None
         self.pub = session.declare_publisher(key, encoding=encoding_of(fmt), **QOS[_QOS[kind]])
         self.matched = _matching(self.pub.matching_status)
         self._listener = self.pub.declare_matching_listener(self._on_matching)
@@ -74,7 +84,7 @@ class _Topic:
         self._wake.set()
 
     def put(self, payload: bytes, attachment: bytes) -> None:
-        self.pub.put(payload, attachment=attachment)
+        self.pub.put(self._shm.wrap(payload) if self._shm else payload, attachment=attachment)
 
     def close(self) -> None:
         self._listener.undeclare()
@@ -94,6 +104,24 @@ class _Camera:
         return any(t.matched for k, t in self.topics.items() if not kinds or k in kinds)
 
 
+def _frame_bytes(rig: Rig) -> list[int]:
+    """The size of one frame of every image topic (the JPEG's at most a quarter)."""
+    out = []
+    for c in rig.cameras:
+        for st in c.streams:
+            w, h = rig.resize if st.kind == "resize" else (c.width, c.height)
+            out.append(w * h * {"rgb": 3, "resize": 3, "depth": 2}.get(st.kind, 0))
+    eyes = [c for c in rig.cameras if c.name in ("left_eye", "right_eye")]
+    return [*out, sum(3 * c.width * c.height for c in eyes) // 4]
+
+
+def _profile_period() -> float:
+    try:
+        return max(0.0, float(os.environ.get("RGW_CAMERA_PROFILE", "0") or 0))
+    except ValueError:
+        return 0.0
+
+
 class CameraServer:
     """Everything the renderer process holds: model, state feed, GL, Zenoh publishers."""
 
@@ -111,11 +139,17 @@ class CameraServer:
         self.renderer = Renderer(self.model, self.rig.cameras)
         s = settings.session
         self.fmt: Format = "json" if s.output_format == "json" else "msgpack"
-        self.session = zenoh.open(zenoh_config(s))
+        conf = zenoh_config(s)
+        self.session = zenoh.open(conf)
+        #: the images' shared-memory pool; None: plain bytes (off, or not on this host)
+        self.shm = (
+            SharedImages.open(conf, pool_size(_frame_bytes(self.rig))) if s.shared_memory else None
+        )
         self._wake = threading.Event()
 
         def topic(name: str, kind: str) -> _Topic:
-            return _Topic(self.session, key_of(name, s.namespace), kind, self.fmt, self._wake)
+            key = key_of(name, s.namespace)
+            return _Topic(self.session, key, kind, self.fmt, self._wake, self.shm)
 
         self.cameras: list[_Camera] = []
         for spec in self.rig.cameras:
@@ -132,8 +166,9 @@ class CameraServer:
         )
         self._calib_sent = -1e9
         self.resize = self.rig.resize
-        #: seconds per render, by camera (for the benchmark; the last 100)
-        self.render_times: dict[str, list[float]] = {c.spec.name: [] for c in self.cameras}
+        #: time per stage (RGW_CAMERA_PROFILE=SECONDS logs it that often)
+        self.profile = self.renderer.profile
+        self._profile_every = _profile_period()
 
     def wake(self) -> None:
         self._wake.set()
@@ -157,7 +192,10 @@ class CameraServer:
                 self._wake.wait(CALIB_PERIOD if self.calib.matched else 1.0)
                 self._wake.clear()
                 continue
+            prof = self.profile
+            t0 = time.perf_counter()
             t = self.feed.snapshot(d)
+            t0 = prof.add("state", t0)
             if t is None:  # the simulation is paused or gone
                 self._wake.wait(0.05)
                 self._wake.clear()
@@ -167,14 +205,22 @@ class CameraServer:
             if due:
                 mujoco.mj_kinematics(m, d)
                 mujoco.mj_camlight(m, d)
+                prof.add("kinematics", t0)
                 self._frames(due, t, wall_ns)
                 for c in due:
                     nxt = c.next_due + c.period
                     c.next_due = nxt if nxt > t else t + c.period
+                # the frames took time: the simulation went on meanwhile
+                t += (time.time_ns() - wall_ns) * 1e-9 * self.speed
             wait = min(c.next_due for c in active) - t
             if wait > 0:
+                t0 = time.perf_counter()
                 self._wake.wait(min(wait / self.speed if self.speed > 0 else 0.0, 0.1))
                 self._wake.clear()
+                prof.add("idle", t0)
+            if self._profile_every and time.perf_counter() - prof.since > self._profile_every:
+                log.info("%s", prof.summary())
+                prof.reset()
 
     def _frames(self, due: list[_Camera], t: float, wall_ns: int) -> None:
         stamp = Time.from_seconds(t)
@@ -191,39 +237,37 @@ class CameraServer:
             want_resize = bool(resize_t and resize_t.matched)
             rgb = depth = None
             if want_rgb or want_depth:
-                t0 = time.perf_counter()
                 rgb, depth = self.renderer.render(
                     self.data, c.spec.name, c.spec.width, c.spec.height, want_rgb, want_depth
                 )
-                self._timed(c, t0)
+                self.profile.frame(c.spec.name)
             if rgb is not None:
                 if rgb_t is not None and rgb_t.matched:
                     self._image(rgb_t, c, stamp, rgb, "rgb8", c.frame["rgb"], att)
                 if is_eye and self.jpeg.matched:  # the next eye reuses the buffer
                     eyes[c.spec.name] = rgb.copy()
             if depth is not None and depth_t is not None and c.spec.depth is not None:
+                t0 = time.perf_counter()
                 mm = depth_mm(depth, *c.spec.depth)
+                self.profile.add("convert", t0)
                 self._image(depth_t, c, stamp, mm, "16UC1", c.frame["depth"], att)
             if want_resize and resize_t is not None:
                 small = downscale(rgb, *self.resize) if rgb is not None else None
                 if small is None:
-                    t0 = time.perf_counter()
                     small, _ = self.renderer.render(self.data, c.spec.name, *self.resize)
-                    self._timed(c, t0)
                 if small is not None:
                     self._image(resize_t, c, stamp, small, "rgb8", c.frame["resize"], att)
         if self.jpeg.matched and len(eyes) == 2:
+            t0 = time.perf_counter()
             both = np.hstack([eyes["left_eye"], eyes["right_eye"]])
             jpeg = simplejpeg.encode_jpeg(both, quality=JPEG_QUALITY, colorspace="RGB")
             msg = CompressedImage(
                 header=Header(stamp=stamp, frame_id="kfc_compressed"), format="jpeg", data=jpeg
             )
-            self.jpeg.put(CODEC.encode(msg, self.fmt), att)
-
-    def _timed(self, c: _Camera, t0: float) -> None:
-        times = self.render_times[c.spec.name]
-        times.append(time.perf_counter() - t0)
-        del times[:-100]
+            payload = CODEC.encode(msg, self.fmt)
+            t0 = self.profile.add("encode", t0)
+            self.jpeg.put(payload, att)
+            self.profile.add("publish", t0)
 
     def _image(
         self,
@@ -235,6 +279,7 @@ class CameraServer:
         frame_id: str,
         att: bytes,
     ) -> None:
+        t0 = time.perf_counter()
         h, w = pixels.shape[:2]
         msg = Image(
             header=Header(stamp=stamp, frame_id=frame_id),
@@ -245,7 +290,10 @@ class CameraServer:
             step=w * pixels.itemsize * (pixels.shape[2] if pixels.ndim == 3 else 1),
             data=pixels.tobytes(),
         )
-        topic.put(CODEC.encode(msg, self.fmt), att)
+        payload = CODEC.encode(msg, self.fmt)
+        t0 = self.profile.add("encode", t0)
+        topic.put(payload, att)
+        self.profile.add("publish", t0)
 
     def close(self) -> None:
         for c in self.cameras:

@@ -18,12 +18,15 @@ z = f n / (b (f - n) + n) for a buffer value b.
 from __future__ import annotations
 
 import os
+import time
 from typing import Any, Final
 
 import mujoco
 import numpy as np
 
 from gateway.robot.cameras import CameraSpec
+
+from .profile import Profile
 
 _FLAGS_OFF: Final = (
     mujoco.mjtRndFlag.mjRND_SHADOW,
@@ -51,16 +54,16 @@ def gl_context(width: int, height: int) -> Any:
         elif platform == "glfw":
             from mujoco.glfw import GLContext
         else:
-            raise NoOpenGL(f"MUJOCO_GL={platform!r}: use egl, osmesa or glfw")
+            raise NoOpenGL(f"MUJOCO_GL={platform!r}: set MUJOCO_GL=egl (or osmesa, glfw)")
         ctx = GLContext(width, height)
         ctx.make_current()
     except NoOpenGL:
         raise
     except Exception as e:
         raise NoOpenGL(
-            f"cannot open an offscreen OpenGL context with MUJOCO_GL={platform} ({e}); "
-            "install libEGL and Mesa (Debian: libegl1 libgl1-mesa-dri) or set MUJOCO_GL "
-            "to a platform this machine has (osmesa needs libosmesa6)"
+            f"cannot open an offscreen OpenGL context with MUJOCO_GL={platform} ({e}); set "
+            "MUJOCO_GL=egl with libEGL and Mesa installed (Debian: libegl1 libgl1-mesa-dri), "
+            "or MUJOCO_GL=osmesa with libosmesa6"
         ) from e
     return ctx
 
@@ -92,6 +95,8 @@ class Renderer:
         self.znear = float(model.vis.map.znear) * extent
         self.zfar = float(model.vis.map.zfar) * extent
         self._buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        #: time per stage (scene, draw, read, convert); the renderer process shares it
+        self.profile = Profile()
 
     def _bufs(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
         b = self._buffers.get((width, height))
@@ -112,15 +117,20 @@ class Renderer:
         """Colour (H, W, 3) uint8 and depth along the optical axis (H, W) float32 in m,
         top row first (0 where nothing was hit); each only if asked. The arrays are
         reused by the next call of the same size: copy what you keep."""
+        prof = self.profile
+        t0 = time.perf_counter()
         self._ctx.make_current()
         self._cam.fixedcamid = self._ids[name]
         mujoco.mjv_updateScene(
             self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene
         )
+        t0 = prof.add("scene", t0)
         rect = mujoco.MjrRect(0, 0, width, height)
         mujoco.mjr_render(rect, self._scene, self._mjr)
+        t0 = prof.add("draw", t0)
         cbuf, dbuf = self._bufs(width, height)
         mujoco.mjr_readPixels(cbuf if rgb else None, dbuf if depth else None, rect, self._mjr)
+        t0 = prof.add("read", t0)
         colour = np.flipud(cbuf) if rgb else None
         metres = None
         if depth:
@@ -129,6 +139,7 @@ class Renderer:
             with np.errstate(divide="ignore"):
                 metres = (f * n) / (b * np.float32(f - n) + np.float32(n))
             metres[b <= 0.0] = 0.0  # the far plane: nothing there
+        prof.add("convert", t0)
         return colour, metres
 
     def close(self) -> None:
