@@ -81,8 +81,11 @@ def test_transitions_events_and_replacement() -> None:
         n = len(hub.published)
         time.sleep(0.1)
         assert len(hub.published) == n, "the beat stops once the goal ends"
-        c = st.begin("ctrl_pose", goal(0.0, 9))
+        c = st.begin("ctrl_pose", goal(0.0, 9), on_cancel=canceled.append)
+        took: list[str] = []
+        assert st.take_over(c, took.append) and not st.take_over(a, took.append)
         assert st.cancel("a cmd_vel from a client") == c and st.cancel("again") is None
+        assert took == ["a cmd_vel from a client"] and canceled == ["replaced by goal 2"]
         assert hub.states() == [
             (1, "planning"),
             (1, "driving"),

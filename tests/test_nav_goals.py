@@ -102,6 +102,16 @@ def nav(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Nav]:
     port = free_port()
     b = SimBackend(speed=0.0)
     gw = Gateway(b, listen=[locator(port)], state_dir=tmp_path_factory.mktemp("state"))
+    model, data = b.robot.model, b.robot.data
+    boxes = {model.body(f"obstacle_{n}").id for n in ("box_0", "box_1")}
+    touches: list[float] = []
+
+    def contacts(_: Any) -> None:
+        for c in data.contact[: data.ncon]:
+            if {model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]} & boxes:
+                touches.append(data.time)
+
+    b.on_cycle(contacts)
     try:
         with connect(locator(port), timeout=30) as robot:
             watch = Watch(robot)
@@ -110,6 +120,7 @@ def nav(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Nav]:
             watch.close()
             stops = [e for e in watch.events if e.code == "protective_stop"]
             assert not stops, f"a protective stop: {stops[0]}"
+            assert not touches, f"the robot touched a box at t = {touches[:3]}"
     finally:
         gw.close()
 
@@ -137,6 +148,13 @@ def wait_state(w: Watch, sec: int, states: set[str], timeout: float = 60.0) -> N
     raise AssertionError(
         f"goal {sec}: no state in {states}; saw {[x.state for x in w.by_stamp(sec)]}"
     )
+
+
+def still(w: Watch) -> bool:
+    """The base moved less than 3 mm over the last 20 ground-truth samples (0.4 s)."""
+    with w.lock:
+        a, c = w.truth[-20], w.truth[-1]
+    return math.dist(a[1:3], c[1:3]) < 0.003
 
 
 def shortest_path(
@@ -235,7 +253,10 @@ def test_unreachable_goals_fail_at_once_with_the_reason(
         s = wait_state(w, sec, {"failed", "reached", "canceled"}, timeout=10)
         assert time.monotonic() - t0 < 2.0
         assert s.state == "failed" and why in s.reason, s
-        assert any(e.code == "goal_failed" and why in e.message for e in w.events)
+        deadline = time.monotonic() + 10
+        while not any(e.code == "goal_failed" and why in e.message for e in w.events):
+            assert time.monotonic() < deadline, f"no goal_failed event naming {why!r}"
+            time.sleep(0.01)
     assert math.dist(w.pose()[:2], start[:2]) < 0.01, "the base did not move"
 
 
@@ -246,21 +267,11 @@ def test_a_goal_beyond_the_doorway_behind_an_obstacle_is_reached(
     box the map does not have appears on the straight way: the lidars see it, the path
     is replanned around it, the goal is reached within 0.1 m and 0.15 rad on a path at
     most 1.25 times the shortest one around the box, and nothing of the robot ever
-    touches the box (MuJoCo's contacts, each cycle)."""
+    touches the box (MuJoCo's contacts, each cycle: checked by the fixture)."""
     b, robot, w = nav.b, nav.robot, nav.w
-    model, data = b.robot.model, b.robot.data
-    box = model.body("obstacle_box_0").id
-    touches: list[float] = []
-
-    def contacts(_: Any) -> None:
-        for c in data.contact[: data.ncon]:
-            if box in (model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]):
-                touches.append(data.time)
-
     start = w.pose()
     t0 = b.robot.time
     key = key_of("_sim/place_obstacle", robot.node.namespace)
-    b.on_cycle(contacts)
     try:
         send_goal(robot, *DOOR_GOAL, sec=20)
         wait_state(w, 20, {"driving"}, timeout=10)
@@ -271,14 +282,14 @@ def test_a_goal_beyond_the_doorway_behind_an_obstacle_is_reached(
         s = wait_state(w, 20, {"reached", "failed", "canceled"}, timeout=120)
         assert s.state == "reached", s
         sim_wait(b, 0.5)  # let it settle
-        assert not touches, f"touched the box at t = {touches[:3]}"
     finally:
-        b._hooks.remove(contacts)
         robot.node.query(key, SimReply, {"name": "box_0", "park": True}, 5.0)
     states = [x.state for x in w.by_stamp(20)]
     assert states[0] == "planning" and "driving" in states
     assert len(w.paths) > paths_before, "no new path around the box"
-    assert any(e.code == "goal_reached" and e.level == "info" for e in w.events)
+    assert sim_until(
+        b, lambda: any(e.code == "goal_reached" and e.level == "info" for e in w.events)
+    )
     x, y, yaw = w.pose()
     assert math.dist((x, y), DOOR_GOAL[:2]) <= 0.1
     assert abs(wrap(yaw - DOOR_GOAL[2])) <= 0.15
@@ -311,11 +322,34 @@ def test_a_new_goal_replaces_the_running_one_and_cmd_vel_cancels(nav: Nav) -> No
     with pytest.raises(GoalFailed, match="cmd_vel") as e:
         second.result(timeout=10)
     assert e.value.code == "canceled" and second.state == "canceled"
-    assert any(ev.code == "goal_canceled" and "cmd_vel" in ev.message for ev in w.events)
+    assert sim_until(
+        b, lambda: any(ev.code == "goal_canceled" and "cmd_vel" in ev.message for ev in w.events)
+    )
 
-    def still() -> bool:  # and the base comes to rest
-        with w.lock:
-            a, c = w.truth[-20], w.truth[-1]
-        return math.dist(a[1:3], c[1:3]) < 0.003
+    assert sim_until(b, lambda: still(w), 3.0)  # and the base comes to rest
 
-    assert sim_until(b, still, 3.0)
+
+def test_a_blocked_doorway_fails_after_the_recoveries(nav: Nav) -> None:
+    """A box appears in the doorway once the base drives towards it: there is no other
+    way, so the navigator stops, backs up and replans (state ``recovering``, the reason
+    naming the behaviour) before the goal fails with the reason; the box is never
+    touched and the base ends at rest."""
+    b, robot, w = nav.b, nav.robot, nav.w
+    key = key_of("_sim/place_obstacle", robot.node.namespace)
+    x0 = w.pose()[0]
+    side = 1.0 if x0 > 3.0 else -1.0  # the doorway lies ahead whichever room it is in
+    goal = (3.0 - side * 1.6, -1.0, 0.0)
+    nav_ = robot.base.navigate_to(*goal)
+    try:
+        assert sim_until(b, lambda: nav_.state == "driving", 10.0), nav_
+        assert sim_until(b, lambda: abs(w.pose()[0] - 3.0) < 1.6, 20.0), "no approach"
+        r = robot.node.query(key, SimReply, {"name": "box_1", "x": 3.0 - side * 0.25}, 5.0)
+        assert r.success, r.message
+        with pytest.raises(GoalFailed, match="blocked") as e:
+            nav_.result(timeout=120)
+        assert e.value.code == "aborted"
+        reasons = [s.reason for s in w.of(nav_.goal_id) if s.state == "recovering"]
+        assert any("back up" in r for r in reasons) and any("stop" in r for r in reasons)
+        assert sim_until(b, lambda: still(w), 3.0)
+    finally:
+        robot.node.query(key, SimReply, {"name": "box_1", "park": True}, 5.0)

@@ -160,6 +160,17 @@ class GoalStatus:
             self._publish(snap)
         return True
 
+    def take_over(self, goal_id: int, on_cancel: Callable[[str], None] | None) -> bool:
+        """Give the running goal ``goal_id`` a new ``on_cancel`` (a caller that goes on
+        with a goal someone else drove so far: docking after the navigator reached the
+        pose). False when it is not the running goal."""
+        with self._lock:
+            s = self._status
+            if s.goal_id != goal_id or s.state in NAV_TERMINAL:
+                return False
+            self._on_cancel = on_cancel
+            return True
+
     def finish(self, goal_id: int, state: str, reason: str = "") -> bool:
         """End the running goal ``goal_id`` as ``reached``, ``failed`` or ``canceled``:
         publish it and record the event. False when it is not the running goal (it was

@@ -155,7 +155,9 @@ class Navigator(Provider):
         goal, :meth:`cancel`, a client's cmd_vel, a mode change). With ``finish=False``
         reaching the pose calls ``on_done(goal_id, "reached", "")`` but leaves the goal
         running (state ``driving``), for a caller that goes on with it (docking) and
-        ends it with ``status.finish(goal_id, ...)``.
+        ends it with ``status.finish(goal_id, ...)`` (``status.take_over(goal_id,
+        on_cancel)`` first, so a cancel then reaches the caller). ``on_done`` runs on a
+        thread of its own (it may call ``go_to`` again).
 
         Raises :class:`~.stack.NavError` (nothing starts) when navigation does not run
         (a mode other than AUTONOMOUS) or the robot is not localized. A goal it cannot
@@ -223,8 +225,7 @@ class Navigator(Provider):
             eng.send("call", 0, "nav_cancel", (a.goal_id,))
         if not reason.startswith("a client's"):
             self._drive(0.0, 0.0)  # a client's own command takes over instead
-        if a.on_done is not None:
-            a.on_done(a.goal_id, "canceled", reason)
+        self._done(a, "canceled", reason)
 
     def _end(self, gid: int, state: str, reason: str) -> None:
         with self._lock:
@@ -235,8 +236,16 @@ class Navigator(Provider):
         self._drive(0.0, 0.0)
         if self.status is not None and (a.finish or state != "reached"):
             self.status.finish(gid, state, reason)
+        self._done(a, state, reason)
+
+    @staticmethod
+    def _done(a: _Active, state: str, reason: str) -> None:
+        """``on_done`` on a thread of its own: it may call :meth:`go_to` (which waits for
+        the process's reply on the thread that ends goals) or block."""
         if a.on_done is not None:
-            a.on_done(gid, state, reason)
+            threading.Thread(
+                target=a.on_done, args=(a.goal_id, state, reason), name="nav-done", daemon=True
+            ).start()
 
     def _on_nav(self, m: tuple[Any, ...]) -> None:
         kind, gid = m[0], m[1]
