@@ -38,9 +38,9 @@ def us(xs: list[float] | np.ndarray) -> str:
     return f"median {np.median(a):.1f} us, p99 {np.percentile(a, 99):.1f} us"
 
 
-def ms(xs: list[float]) -> str:
+def ms(xs: list[float], what: str = "scans") -> str:
     a = np.asarray(xs) * 1e3
-    return f"median {np.median(a):.1f} ms, p95 {np.percentile(a, 95):.1f} ms ({len(a)} scans)"
+    return f"median {np.median(a):.1f} ms, p95 {np.percentile(a, 95):.1f} ms ({len(a)} {what})"
 
 
 def run(what: str, seconds: float, port: int) -> None:
@@ -85,8 +85,9 @@ def run(what: str, seconds: float, port: int) -> None:
                 ticks = np.diff(np.asarray(navr.cmd_times))
                 ticks = ticks[ticks < 1.0]  # not the pauses between goals
                 line += (
-                    f"; {goals} goals; plans in the process {ms(st['plan_s'])}; controller "
-                    f"tick {ms(st['tick_s'])}; control rate {1 / np.median(ticks):.1f} Hz "
+                    f"; {goals} goals; plans in the process {ms(st['plan_s'], 'plans')}; "
+                    f"controller tick {ms(st['tick_s'], 'ticks')}; "
+                    f"control rate {1 / np.median(ticks):.1f} Hz "
                     f"of the robot's time (p95 interval {np.percentile(ticks, 95) * 1e3:.0f} ms)"
                 )
             print(line, flush=True)
@@ -118,7 +119,7 @@ def planner(repeats: int) -> None:
     h, w = grid.cells.shape
     print(
         f"- global plan on the room map ({w} x {h} cells at {grid.resolution} m): "
-        f"{ms(times).replace('scans', 'plans')}; costmap build {build * 1e3:.1f} ms",
+        f"{ms(times, 'plans')}; costmap build {build * 1e3:.1f} ms",
         flush=True,
     )
 

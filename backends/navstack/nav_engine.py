@@ -104,7 +104,9 @@ class NavEngine:
 
     def tick(self, eng: Engine) -> None:
         task = self.task
-        if task is None or self._t_odom - self._t_tick < self.period:
+        # half an odometry interval (10 ms) early at most: stamps every 20 ms would
+        # otherwise alias a 40 ms period to 60 ms
+        if task is None or self._t_odom - self._t_tick < self.period - 0.009:
             return
         dt = min(self._t_odom - self._t_tick, 0.25)
         self._t_tick = self._t_odom
