@@ -4,7 +4,8 @@ Each camera of the rig is a MuJoCo ``<camera>`` on its parent body, its frame Mu
 (x right, y up, looking along -z), its ``fovy`` the rig's. :func:`sensor_model` compiles
 the simulation's MJCF with every rig camera it lacks added to its parent body, and with
 the settings that sensor images need: no multisampling (4x MSAA made software
-rendering four times slower for edges nobody asked for), a coarser grid on planes, an
+rendering four times slower for edges nobody asked for), a coarser grid on planes,
+coarser round shapes (16 x 8 facets instead of 28 x 16), an
 offscreen buffer as large as the largest camera, and clipping planes in metres that
 keep the nearest depth (0.01 m) and the farthest wall in view.
 """
@@ -21,6 +22,9 @@ from gateway.robot.cameras import Rig, camera_pose
 ZNEAR: Final = 0.01  # m: nearer than any depth sensor's minimum range
 ZFAR: Final = 100.0  # m: beyond the farthest wall
 PLANE_GRID: Final = 1.0  # m between the grid lines MuJoCo draws a plane with
+#: MuJoCo's tessellation of spheres, capsules and cylinders (its default: 28 x 16)
+SLICES: Final = 16
+STACKS: Final = 8
 
 
 def add_cameras(spec: mujoco.MjSpec, rig: Rig) -> None:
@@ -60,6 +64,11 @@ def configure(model: mujoco.MjModel, rig: Rig) -> None:
     # 40 000 quads that cost software rendering 20 ms a frame, a 1 m grid 1 600
     planes = model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
     model.geom_size[planes, 2] = np.maximum(model.geom_size[planes, 2], PLANE_GRID)
+    # The arms are 37 capsules: at 28 x 16 facets each, their vertices cost software GL
+    # more than their pixels (an eye at 640x480: 12 ms of CPU, 7 ms at 16 x 8). A 16-gon
+    # is within 2 % of the radius, under a pixel for the arms at arm's length.
+    model.vis.quality.numslices = min(int(model.vis.quality.numslices), SLICES)
+    model.vis.quality.numstacks = min(int(model.vis.quality.numstacks), STACKS)
     model.vis.global_.offwidth = max(c.width for c in rig.cameras)
     model.vis.global_.offheight = max(c.height for c in rig.cameras)
     extent = float(model.stat.extent)
