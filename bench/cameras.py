@@ -4,7 +4,10 @@
         [--transports shm,zenoh,off] [--rounds 2]
 
 * render: one frame per camera and size (colour, and colour + depth in one pass), in
-  this process with MuJoCo on offscreen OpenGL (``MUJOCO_GL``, default egl);
+  this process with MuJoCo on offscreen OpenGL (``MUJOCO_GL``, default egl): wall and
+  CPU time;
+* facets (not in the default set): an eye and a chassis camera with round shapes
+  tessellated each way of ``--facets`` (MuJoCo's default 28x16, the renderer's 16x8);
 * jpeg: simplejpeg's encode of the stereo pair side by side (1280x480, quality 85);
 * idle: CPU seconds per wall second of ``rgw sim --no-cameras`` and ``rgw sim`` (its
   renderer process included), side by side in the same run, nobody subscribed;
@@ -29,6 +32,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -56,29 +60,62 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def _posed_renderer(w: int, h: int, facets: tuple[int, int] | None = None) -> tuple[Any, ...]:
+    rig = parse_overrides([f"all={w}x{h}@15"])
+    model = sensor_model(mjcf(world=world.scene("room"), floating=True), rig)
+    if facets is not None:  # before the GL context: MuJoCo builds its shapes there
+        model.vis.quality.numslices, model.vis.quality.numstacks = facets
+    data = mujoco.MjData(model)
+    for n in JOINT_NAMES:
+        data.qpos[model.jnt_qposadr[model.joint(n).id]] = HOME[n]
+    mujoco.mj_forward(model, data)
+    return rig, data, Renderer(model, rig.cameras)
+
+
 def render(sizes: list[tuple[int, int]], frames: int = 15) -> None:
-    print("## render (median ms per frame)")
+    """Wall time per frame, and CPU time (this process, llvmpipe's threads included)."""
+    print("## render (median ms per frame: wall / CPU)")
     for w, h in sizes:
-        rig = parse_overrides([f"all={w}x{h}@15"])
-        model = sensor_model(mjcf(world=world.scene("room"), floating=True), rig)
-        data = mujoco.MjData(model)
-        for n in JOINT_NAMES:
-            data.qpos[model.jnt_qposadr[model.joint(n).id]] = HOME[n]
-        mujoco.mj_forward(model, data)
-        r = Renderer(model, rig.cameras)
+        rig, data, r = _posed_renderer(w, h)
         for c in rig.cameras:
-            colour, both = [], []
+            colour: list[tuple[float, float]] = []
+            both: list[tuple[float, float]] = []
             for _ in range(frames):
-                t = time.perf_counter()
+                t, p = time.perf_counter(), time.process_time()
                 r.render(data, c.name, w, h, rgb=True, depth=False)
-                colour.append(time.perf_counter() - t)
+                colour.append((time.perf_counter() - t, time.process_time() - p))
                 if c.depth is not None:
-                    t = time.perf_counter()
+                    t, p = time.perf_counter(), time.process_time()
                     r.render(data, c.name, w, h, rgb=True, depth=True)
-                    both.append(time.perf_counter() - t)
-            extra = f", colour+depth {np.median(both) * 1e3:6.1f}" if both else ""
-            print(f"{w}x{h} {c.name:13s} colour {np.median(colour) * 1e3:6.1f}{extra}")
+                    both.append((time.perf_counter() - t, time.process_time() - p))
+            extra = f", colour+depth {_ms(both)}" if both else ""
+            print(f"{w}x{h} {c.name:13s} colour {_ms(colour)}{extra}")
         r.close()
+
+
+def _ms(xs: list[tuple[float, float]]) -> str:
+    a = np.asarray(xs) * 1e3
+    return f"{np.median(a[:, 0]):5.1f} / {np.median(a[:, 1]):5.1f}"
+
+
+def facets(options: list[tuple[int, int]], rounds: int = 4, frames: int = 10) -> None:
+    """The eyes and a chassis camera at 640x480 with MuJoCo's round shapes tessellated
+    each way, the variants interleaved round by round (same machine load)."""
+    print("## facets (slices x stacks): median ms per 640x480 colour frame, wall / CPU")
+    res: dict[tuple[tuple[int, int], str], list[tuple[float, float]]] = {}
+    for _ in range(rounds):
+        for f in options:
+            _, data, r = _posed_renderer(640, 480, f)
+            for name in ("left_eye", "orbbec_front"):
+                for _ in range(frames):
+                    t, p = time.perf_counter(), time.process_time()
+                    r.render(data, name, 640, 480)
+                    res.setdefault((f, name), []).append(
+                        (time.perf_counter() - t, time.process_time() - p)
+                    )
+            r.close()
+    for (f, name), xs in res.items():
+        print(f"{f[0]:2d} x {f[1]:2d} {name:13s} {_ms(xs)}")
 
 
 def jpeg(frames: int = 30) -> None:
@@ -258,11 +295,17 @@ def main() -> None:
         help="streams: how images travel, comma-separated, run in turn: shm, zenoh, off",
     )
     ap.add_argument("--rounds", type=int, default=1, help="streams: times each transport runs")
+    ap.add_argument(
+        "--facets", default="28x16,16x8", help="facets: SLICESxSTACKS variants to compare"
+    )
     args = ap.parse_args()
     what = set(args.only.split(","))
     print(machine())
     if "render" in what:
         render([(320, 240), (640, 480), (1280, 720)])
+    if "facets" in what:
+        pairs = [f.split("x") for f in args.facets.split(",")]
+        facets([(int(a), int(b)) for a, b in pairs])
     if "jpeg" in what:
         jpeg()
     if "idle" in what:
