@@ -224,7 +224,9 @@ def _zenoh_config(folder: str, transport: str) -> str | None:
     return str(path)
 
 
-def streams(seconds: float, transport: str = "shm", size: str = "640x480", rate: int = 15) -> None:
+def streams(
+    seconds: float, transport: str = "shm", nice: int = 10, size: str = "640x480", rate: int = 15
+) -> None:
     """``transport``: ``shm`` (the renderer's own shared-memory pool, the default),
     ``zenoh`` (plain bytes from the renderer; Zenoh's own transport pool carries them
     locally), ``off`` (shared memory off: TCP all the way)."""
@@ -234,6 +236,7 @@ def streams(seconds: float, transport: str = "shm", size: str = "640x480", rate:
     b = SimBackend(speed=1.0, cameras=parse_overrides([f"all={size}@{rate}"]))
     assert b.cameras is not None
     b.cameras.shared_memory = transport == "shm"
+    b.cameras.nice = nice
     folder = tempfile.TemporaryDirectory()
     log = Path(folder.name) / "renderer.log"
     b.cameras.stderr = log.open("w")
@@ -272,7 +275,8 @@ def streams(seconds: float, transport: str = "shm", size: str = "640x480", rate:
     folder.cleanup()
     print(
         f"## four colour streams, {size} @ {rate} Hz, {seconds:.0f} s windows, images: "
-        f"{transport}; {b.cameras.describe()}; load average {', '.join(f'{x:.1f}' for x in load)}"
+        f"{transport}; renderer at nice {nice}; {b.cameras.describe()}; "
+        f"load average {', '.join(f'{x:.1f}' for x in load)}"
     )
     for k, v in stats.items():
         med, p95 = v["lat_ms_med"], v["lat_ms_p95"]
@@ -296,6 +300,9 @@ def main() -> None:
     )
     ap.add_argument("--rounds", type=int, default=1, help="streams: times each transport runs")
     ap.add_argument(
+        "--nice", default="10", help="streams: the renderer's nice values, comma-separated"
+    )
+    ap.add_argument(
         "--facets", default="28x16,16x8", help="facets: SLICESxSTACKS variants to compare"
     )
     args = ap.parse_args()
@@ -313,7 +320,8 @@ def main() -> None:
     if "streams" in what:
         for _ in range(args.rounds):
             for transport in args.transports.split(","):
-                streams(args.seconds, transport)
+                for nice in args.nice.split(","):
+                    streams(args.seconds, transport, int(nice))
 
 
 if __name__ == "__main__":

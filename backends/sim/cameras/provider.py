@@ -86,6 +86,8 @@ class SimCameras:
         self.shared_memory = True
         #: the renderer's shared-memory pool for images (bytes; 0: plain bytes)
         self.shm_pool = 0
+        #: the renderer's CPU priority (nice): below the gateway's, whose loop comes first
+        self.nice = 10
         #: where the renderer's log goes (None: the gateway's stderr)
         self.stderr: IO[str] | None = None
 
@@ -112,6 +114,7 @@ class SimCameras:
             nmocap=self._nmocap,
             session=session,
             speed=self.speed,
+            nice=self.nice,
         )
         env = {**os.environ}
         env.setdefault("MUJOCO_GL", "egl")
