@@ -65,8 +65,8 @@ def configure(model: mujoco.MjModel, rig: Rig) -> None:
     planes = model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
     model.geom_size[planes, 2] = np.maximum(model.geom_size[planes, 2], PLANE_GRID)
     # The arms are 37 capsules: at 28 x 16 facets each, their vertices cost software GL
-    # more than their pixels (an eye at 640x480: 12 ms of CPU, 7 ms at 16 x 8). A 16-gon
-    # is within 2 % of the radius, under a pixel for the arms at arm's length.
+    # a third of an eye's frame (640x480: 16.8 ms of CPU, 11.7 at 16 x 8; bench/cameras.py
+    # --only facets). A 16-gon is within 2 % of the radius: under a pixel at arm's length.
     model.vis.quality.numslices = min(int(model.vis.quality.numslices), SLICES)
     model.vis.quality.numstacks = min(int(model.vis.quality.numstacks), STACKS)
     model.vis.global_.offwidth = max(c.width for c in rig.cameras)
