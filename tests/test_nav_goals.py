@@ -32,7 +32,7 @@ from schemas.protocol import SimReply
 from .conftest import free_port, locator
 from .sim_helpers import sim_until, sim_wait
 
-DOOR_GOAL = (3.8, -0.25, 0.6)
+DOOR_GOAL = (3.8, -0.25, 0.0)
 #: where box_0 (0.4 m x 0.4 m) appears: on the straight way from the start to the doorway
 BOX = (1.6, 0.0)
 
@@ -236,6 +236,22 @@ def test_refused_outside_autonomous(nav: Nav) -> None:
             "/supervisor/change_system_mode", {"target_mode": {"mode": 1}}, timeout=60
         ).result
         assert r.success, r.message
+
+
+def test_refused_while_not_localized(nav: Nav) -> None:
+    robot, w = nav.robot, nav.w
+    assert robot.call("/localization_node/stop_localization").success
+    try:
+        send_goal(robot, 1.0, 0.0, 0.0, sec=5)
+        deadline = time.monotonic() + 10
+        while not [e for e in w.events if e.code == "not_ready"]:
+            assert time.monotonic() < deadline, "no event for the goal"
+            time.sleep(0.01)
+        ev = [e for e in w.events if e.code == "not_ready"][-1]
+        assert ev.source.endswith("nav2_pose") and "start_localization" in ev.message
+        assert not w.by_stamp(5)
+    finally:
+        assert robot.call("/localization_node/start_localization").success
 
 
 def test_unreachable_goals_fail_at_once_with_the_reason(

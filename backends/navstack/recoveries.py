@@ -24,7 +24,7 @@ class RecoveryParams:
     wait_s: float = 1.0
     backup_dist: float = 0.15
     backup_speed: float = 0.08
-    max_rounds: int = 3
+    max_rounds: int = 2
     decel: float = 0.6
 
     def __post_init__(self) -> None:
