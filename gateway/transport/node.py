@@ -17,14 +17,14 @@ import logging
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, Final, TypeVar
+from typing import Any, TypeVar
 
 import msgspec
 import zenoh
 
 from schemas import ErrorReply, Event, SendGoalResponse, ServiceType, Time
 
-from .codec import CODEC, MIME, Format, PayloadError, format_of
+from .codec import CODEC, Format, PayloadError, format_of
 from .config import Mode, connect_endpoints, listen_endpoints, make_config
 from .errors import ServiceError, Timeout
 from .keys import check_namespace, gateway_key, key_of
@@ -37,81 +37,15 @@ from .limits import (
     input_class,
     too_large,
 )
+from .publisher import QOS, Publisher, _bytes, encoding_of, query_format
+from .query import decode_reply, get
 from .scheduler import Scheduler
+
+__all__ = ["QOS", "Node", "Publisher", "_bytes", "encoding_of", "query_format"]
 
 log = logging.getLogger("robot_gateway.transport")
 
 T = TypeVar("T", bound=msgspec.Struct)
-
-#: Transport classes per ``qos`` of the catalog. Commands and state are express (not
-#: batched) at high priority, so they never wait behind images; images are best effort
-#: and dropped under congestion rather than delaying anything.
-QOS: Final[dict[str, dict[str, Any]]] = {
-    "command": dict(
-        priority=zenoh.Priority.INTERACTIVE_HIGH,
-        express=True,
-        congestion_control=zenoh.CongestionControl.BLOCK,
-        reliability=zenoh.Reliability.RELIABLE,
-    ),
-    "state": dict(
-        priority=zenoh.Priority.DATA_HIGH,
-        express=True,
-        congestion_control=zenoh.CongestionControl.DROP,
-        reliability=zenoh.Reliability.RELIABLE,
-    ),
-    "sensor": dict(
-        priority=zenoh.Priority.DATA,
-        express=False,
-        congestion_control=zenoh.CongestionControl.DROP,
-        reliability=zenoh.Reliability.RELIABLE,
-    ),
-    "image": dict(
-        priority=zenoh.Priority.DATA_LOW,
-        express=False,
-        congestion_control=zenoh.CongestionControl.DROP,
-        reliability=zenoh.Reliability.BEST_EFFORT,
-    ),
-}
-
-
-def encoding_of(fmt: Format) -> zenoh.Encoding:
-    return zenoh.Encoding(MIME[fmt])
-
-
-def _bytes(z: zenoh.ZBytes | None) -> bytes:
-    return z.to_bytes() if z is not None else b""
-
-
-def query_format(query: zenoh.Query, payload: bytes, default: Format) -> Format:
-    """A reply uses the encoding of its query; a query with no payload may ask for one
-    with the selector parameter ``encoding=json`` (or ``msgpack``)."""
-    if payload:
-        return format_of(str(query.encoding), payload)
-    asked = query.parameters.get("encoding") if query.parameters is not None else None
-    if asked in ("json", "msgpack"):
-        return asked  # type: ignore[return-value]
-    return default
-
-
-class Publisher:
-    """Puts one type of message on one key, with the QoS of its class."""
-
-    def __init__(self, node: Node, key: str, qos: str) -> None:
-        self._codec = CODEC
-        self._fmt = node.output_format
-        self._pub = node.session.declare_publisher(
-            key, encoding=encoding_of(self._fmt), **QOS.get(qos, QOS["state"])
-        )
-        self.key = key
-
-    def put(self, msg: object) -> None:
-        self._pub.put(self._codec.encode(msg, self._fmt))
-
-    def put_bytes(self, payload: bytes) -> None:
-        self._pub.put(payload)
-
-    def close(self) -> None:
-        self._pub.undeclare()
 
 
 class Node:
@@ -439,39 +373,9 @@ class Node:
         fmt: Format | None,
         handler: Any,
     ) -> Any:
-        fmt = fmt or self.output_format
-        payload = CODEC.encode(request, fmt) if request is not None else None
-        params = "" if payload is not None else f"?encoding={fmt}"
-        kw: dict[str, Any] = {} if handler is None else {"handler": handler}
-        return self.session.get(
-            key + params,
-            payload=payload,
-            encoding=encoding_of(fmt) if payload else None,
-            timeout=timeout,
-            target=zenoh.QueryTarget.BEST_MATCHING,
-            priority=zenoh.Priority.INTERACTIVE_HIGH,
-            express=True,
-            **kw,
-        )
+        return get(self.session, key, request, timeout, fmt or self.output_format, handler)
 
-    @staticmethod
-    def decode_reply(reply: zenoh.Reply, response_type: type[T]) -> T | None:
-        """A reply decoded as ``response_type``; ServiceError for a ``reply_err``; None for
-        Zenoh's own "timeout" error (nobody answered in time)."""
-        if reply.ok is not None:
-            body = _bytes(reply.ok.payload)
-            return CODEC.decode(body, response_type, format_of(str(reply.ok.encoding), body))
-        rerr = reply.err
-        assert rerr is not None  # a reply is ok or err
-        body = _bytes(rerr.payload)
-        try:
-            err = CODEC.decode(body, ErrorReply, format_of(str(rerr.encoding), body))
-        except PayloadError:
-            text = body.decode("utf-8", "replace")
-            if text.strip().lower() == "timeout":
-                return None
-            raise ServiceError("error", text) from None
-        raise ServiceError(err.code, err.message, err.field)
+    decode_reply = staticmethod(decode_reply)
 
     # --- liveliness -----------------------------------------------------------------
 
