@@ -106,6 +106,12 @@ class Provider:
     def stop(self) -> None:
         pass
 
+    def hold(self, why: str) -> None:
+        """Bring what this provider moves to a safe standstill, within its limits, and
+        end its motions and streams for ``why`` (a stop-on-loss client vanished: the
+        whole robot holds). Called on Zenoh's thread: post the stop and return. Nothing to
+        stop by default."""
+
     def on_command(self, name: str, msg: Any) -> None:
         raise Unavailable(f"{name} is not implemented by {type(self).__name__}")
 

@@ -45,7 +45,7 @@ from .supervisor import NodeHost, Supervisor
 from .tf import TF, TfPublisher
 from .transport import ActionServer, Format, GoalRejected, Node, PayloadError, ServiceError
 from .transport.config import DEFAULT_ENDPOINT, Mode
-from .transport.keys import gateway_key, key_of
+from .transport.keys import client_token, gateway_key, key_of
 from .transport.limits import ZENOH_MAX_MESSAGE
 
 log = logging.getLogger("robot_gateway")
@@ -190,6 +190,27 @@ class Gateway:
             gateway_key("info", node.namespace), lambda q, _p, fmt: node.reply(q, self.info(), fmt)
         )
         node.declare_token(gateway_key("alive", node.namespace))
+        node.watch_tokens(client_token("*", node.namespace), self._client_lost)
+
+    def _client_lost(self, token: str) -> None:
+        """A client that asked for ``stop_on_loss`` vanished: the whole robot holds."""
+        if self._closed.is_set():
+            return
+        client = token.split("/")[-2]
+        why = f"client {client} vanished (stop_on_loss): the whole robot holds"
+        for p in self.providers:
+            try:
+                p.hold(why)
+            except Exception:
+                log.exception("%s could not hold", type(p).__name__)
+        self.node.report(
+            token,
+            "client_lost",
+            f"{why}: the base stopped within its limits, motions and streams ended, "
+            "the queue dropped",
+            level="warning",
+            stamp=self.now(),
+        )
 
     def _sim_handler(self, handler: Any) -> Any:
         def handle(req: Any) -> msgspec.Struct:

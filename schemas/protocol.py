@@ -22,7 +22,7 @@ from .joints import JOINT_NAMES
 from .std import Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.10"
+CONTRACT_VERSION: Final = "1.11"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3

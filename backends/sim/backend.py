@@ -198,6 +198,12 @@ class SimBackend(RobotCore):
     def protective_stop(self, fault: Fault) -> None:
         self.periphery.base.stop(self.robot.time)
 
+    def hold(self, why: str) -> None:
+        """The base comes to rest within its acceleration limits, and the joints hold
+        (:meth:`RobotCore.hold`)."""
+        self.periphery.base.stop(self.robot.time)
+        super().hold(why)
+
     def on_command(self, name: str, msg: Any) -> None:
         if name in BASE_COMMANDS and self.in_protective_stop():
             raise CommandError(

@@ -40,6 +40,7 @@ class AsyncRobot:
         self.node = robot.node
         self.connection = robot.connection
         self.max_state_age = robot.max_state_age
+        self.stop_on_loss_token = robot.stop_on_loss_token
         self.left_arm = AsyncArm(robot.left_arm)
         self.right_arm = AsyncArm(robot.right_arm)
         self.both_arms = AsyncArm(robot.both_arms)
@@ -191,6 +192,7 @@ def connect_async(
     reconnect: bool = True,
     wait: float = 0.0,
     max_state_age: float = 0.5,
+    stop_on_loss: bool = False,
 ) -> _Connecting:
     """As :func:`connect`, for asyncio: ``async with connect_async(...) as robot:`` or
     ``robot = await connect_async(...)``."""
@@ -204,5 +206,6 @@ def connect_async(
             reconnect=reconnect,
             wait=wait,
             max_state_age=max_state_age,
+            stop_on_loss=stop_on_loss,
         )
     )

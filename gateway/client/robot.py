@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import threading
 import time
+import uuid
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, TypeVar
 
@@ -31,6 +32,7 @@ from schemas import (
 from ..transport import DEFAULT_ENDPOINT, ActionClient, Format, Node
 from ..transport.codec import translate
 from ..transport.errors import GatewayError, GatewayLost, GatewayNotFound, Timeout
+from ..transport.keys import client_token
 from .connection import Connection, ConnectionState, check_contract, open_node, query_info
 from .goals import Goal
 from .handles import MOVE
@@ -50,9 +52,17 @@ class Robot:
         info: GatewayInfo,
         reconnect: bool = True,
         max_state_age: float = 0.5,
+        stop_on_loss: bool = False,
     ) -> None:
         self.node = node
         self.connection = Connection(node, info, reconnect)
+        #: With ``stop_on_loss``, this client's liveliness token: when it vanishes (the
+        #: process dies, the link is lost, or the client closes) the gateway brings the
+        #: whole robot to a standstill. None without it.
+        self.stop_on_loss_token: str | None = None
+        if stop_on_loss:
+            self.stop_on_loss_token = client_token(uuid.uuid4().hex, node.namespace)
+            node.declare_token(self.stop_on_loss_token)
         self._served = {e.plain_name: e.name for e in info.endpoints}
         self._publishers: dict[str, Any] = {}
         self._actions: dict[str, ActionClient] = {}
@@ -297,6 +307,7 @@ def connect(
     reconnect: bool = True,
     wait: float = 0.0,
     max_state_age: float = 0.5,
+    stop_on_loss: bool = False,
 ) -> Robot:
     """Connect to a gateway and wait until it answers ``_gateway/info``.
 
@@ -306,6 +317,11 @@ def connect(
     within ``timeout`` seconds raises it too; another major contract version raises
     ContractMismatch. ``reconnect`` follows the gateway across restarts (see
     :mod:`.connection`); ``max_state_age`` bounds the age of ``robot.state`` (StaleState).
+
+    ``stop_on_loss=True`` is a dead-man: when this client vanishes (killed, its network
+    lost, or closed) the gateway brings the whole robot to a standstill within its
+    limits (the base stops, every motion and stream ends, the queue is dropped) and
+    says so on ``_gateway/events`` (code ``client_lost``). See docs/sdk.md.
     """
     eps = [endpoint] if isinstance(endpoint, str) else list(endpoint)
     node = open_node(eps, namespace, encoding, config_file, wait)
@@ -323,4 +339,6 @@ def connect(
     except BaseException:
         node.close()
         raise
-    return Robot(node, info, reconnect=reconnect, max_state_age=max_state_age)
+    return Robot(
+        node, info, reconnect=reconnect, max_state_age=max_state_age, stop_on_loss=stop_on_loss
+    )

@@ -52,6 +52,15 @@ class StopMove:
 
 
 @dataclass(frozen=True, slots=True)
+class Hold:
+    """The whole robot holds (a stop-on-loss client vanished): drop the queue, stop the
+    active motion or stream and any joint_position target within the limits, for
+    ``why``; unlike StopMove it has no goal of its own."""
+
+    why: str
+
+
+@dataclass(frozen=True, slots=True)
 class Cancel:
     """A canceled goal's ``motion``, if it is the active one: stop it within the limits."""
 
@@ -110,6 +119,7 @@ Command = (
     | StreamFrame
     | CloseStream
     | StopMove
+    | Hold
     | Cancel
     | UpdateLimits
     | SetTcp

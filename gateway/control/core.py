@@ -41,6 +41,7 @@ from schemas import (
 )
 
 from ..provider import Backend, GoalHandle, Hub
+from . import commands as cmd
 from .controller import Controller, State
 from .inertial import InertialGravity
 from .kinematics import Kinematics
@@ -160,6 +161,15 @@ class RobotCore(Backend):
         """Stop what else the backend drives (the base, say): the arms, torso and neck
         already hold. Runs on the loop thread; until ClearError the backend refuses the
         commands that would move it again (see :meth:`in_protective_stop`)."""
+
+    def hold(self, why: str) -> None:
+        """The whole robot holds (any thread): the queue and the goals accepted but not
+        yet planned are dropped, the active motion or stream and any joint_position
+        target decelerate to rest within the limits from where the joints are. The
+        state topic then shows the stopped motion as ``latest_errordrop_id``. A backend
+        that drives more (the base) stops that too, then calls this."""
+        self.controller.goals.drop_reserved(f"dropped: {why}")
+        self.controller.post(cmd.Hold(why))
 
     def in_protective_stop(self) -> bool:
         """A fault holds the whole robot until set_property ClearError."""

@@ -36,6 +36,9 @@ def apply(ctl: Controller, c: cmd.Command, t: float) -> None:
                 ctl._close_stream(s, why)
         case cmd.StopMove(stop):
             ctl._stop_all(stop, "dropped by StopMove")
+        case cmd.Hold(why):
+            ctl._stop_all(None, why)
+            ctl._reset_tracker(stop=True)  # a joint_position target too: rest from here
         case cmd.Cancel(motion):
             active = ctl.goals.active
             if active is not None and motion is active:

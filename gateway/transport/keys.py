@@ -35,6 +35,16 @@ def action_key(name: str, part: str, namespace: str = "") -> str:
     return f"{key_of(name, namespace)}/_action/{part}"
 
 
+#: The last chunk of a client's dead-man token, ``_client/<id>/stop_on_loss``.
+STOP_ON_LOSS: Final = "stop_on_loss"
+
+
+def client_token(client_id: str, namespace: str = "") -> str:
+    """The liveliness token of a client that asked for its motions to stop when it
+    vanishes (``connect(..., stop_on_loss=True)``); ``*`` for every such client."""
+    return key_of(f"_client/{client_id}/{STOP_ON_LOSS}", namespace)
+
+
 def gateway_key(part: str, namespace: str = "") -> str:
     """``_gateway/info``, ``_gateway/alive``, ``_gateway/events``, namespaced."""
     return key_of(f"_gateway/{part}", namespace)

@@ -37,6 +37,7 @@ from .limits import (
     input_class,
     too_large,
 )
+from .liveliness import watch
 from .publisher import QOS, Publisher, _bytes, encoding_of, query_format
 from .query import decode_reply, get
 from .scheduler import Scheduler
@@ -381,6 +382,10 @@ class Node:
 
     def declare_token(self, key: str) -> zenoh.LivelinessToken:
         return self._keep(self.session.liveliness().declare_token(key))
+
+    def watch_tokens(self, key: str, on_gone: Callable[[str], None]) -> Any:
+        """Follow the liveliness tokens matching ``key`` (see :func:`.liveliness.watch`)."""
+        return self._keep(watch(self.session, key, on_gone, lambda: self._closed))
 
     def close(self) -> None:
         if self._closed:
