@@ -8,6 +8,7 @@ watchdog never stops; without it the arm motion goes on to its target.
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -167,3 +168,29 @@ def test_a_killed_client_without_the_flag_changes_nothing(
     late = [arm for t, arm, _ in rec.samples if t > t_kill + 1.0]
     assert late and max(late) > 0.1, late[-5:]
     assert not any(e.code == "client_lost" for e in events)
+
+
+def test_a_vanished_stop_on_loss_client_cancels_its_navigation(tmp_path: Path) -> None:
+    """A navigation goal (nav2_pose) drives the base on its own: the dead-man cancels
+    it too, and the base comes to rest."""
+    from .test_nav_goals import Watch, send_goal, wait_state
+
+    port = free_port()
+    b = SimBackend(speed=0.0, navigation=True)
+    gw = Gateway(b, listen=[locator(port)], state_dir=tmp_path)
+    try:
+        with connect(locator(port), timeout=20) as robot:
+            w = Watch(robot)
+            assert sim_until(b, lambda: bool(w.truth), 5.0)
+            with connect(locator(port), timeout=20, stop_on_loss=True) as driver:
+                send_goal(driver, 1.5, -0.5, math.pi, sec=40)
+                wait_state(w, 40, {"driving"}, timeout=20)
+                assert sim_until(b, lambda: rec_speed(b) > 0.1, 3.0)
+            # the driver is gone (a clean close undeclares its token too)
+            s = wait_state(w, 40, {"canceled", "failed", "reached"}, timeout=10)
+            assert s.state == "canceled" and "stop_on_loss" in s.reason, s
+            assert sim_until(b, lambda: rec_speed(b) < BASE_REST, 1.0)
+            assert wait_until(lambda: any(e.code == "client_lost" for e in w.events), 3.0)
+            w.close()
+    finally:
+        gw.close()

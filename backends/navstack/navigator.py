@@ -201,6 +201,11 @@ class Navigator(Provider):
         id, None when no goal ran."""
         return self.status.cancel(reason) if self.status is not None else None
 
+    def hold(self, why: str) -> None:
+        """The whole robot holds (a stop-on-loss client vanished): the running goal,
+        whatever its source, ends ``canceled`` with ``why`` and the base stops."""
+        self.cancel(why)
+
     def wait(self, goal_id: int, timeout: float) -> NavigationStatus | None:
         """Block until goal ``goal_id`` ends (or is replaced): its last status, None when
         ``timeout`` s passed first."""
