@@ -88,10 +88,23 @@ def main() -> None:
             except zenoh.ZError:
                 pass
             time.sleep(0.2)
+        codes: Counter[str] = Counter()
+
+        def on_event(sample: zenoh.Sample) -> None:
+            # which refusals the gateway reported: source and code, so a valid command's
+            # event (there should be none) stands out from the invalid load's
+            try:
+                ev = msgspec.msgpack.decode(sample.payload.to_bytes())
+                codes[f"{ev.get('source')}:{ev.get('code')}"] += 1
+            except (msgspec.DecodeError, AttributeError):
+                codes["undecodable"] += 1
+            counts["_gateway/events"] += 1
+
         subs = [
             s.declare_subscriber(k, lambda _x, k=k: counts.update([k]))
-            for k in ("feedback/joint_sim", "feedback/robot_server_state_sim", "_gateway/events")
+            for k in ("feedback/joint_sim", "feedback/robot_server_state_sim")
         ]
+        subs.append(s.declare_subscriber("_gateway/events", on_event))
 
         def motions() -> None:
             targets = ([0.05, 0.05, 0.0], [0.0, 0.0, 0.0])
@@ -150,6 +163,7 @@ def main() -> None:
                 f"threads {proc.num_threads()}, open files {len(proc.open_files())}; {delta}",
                 flush=True,
             )
+            print(f"  events by source:code so far: {dict(codes)}", flush=True)
         stop.set()
         for t in threads:
             t.join(timeout=70)
