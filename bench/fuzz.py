@@ -14,10 +14,7 @@ how many were sent per endpoint kind, every wrong answer, whether the robot move
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
 import sys
-import tempfile
 import time
 from collections import Counter
 from pathlib import Path
@@ -32,10 +29,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bench.common import machine
-from tests.conftest import free_port, locator
+from bench.sim_process import rgw_sim
 from tests.fuzzing import Prober, Target, expected, payloads, targets
 
-ROOT = Path(__file__).resolve().parent.parent
 BATCH = 50
 
 
@@ -76,38 +72,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--inputs", type=int, default=130_000)
     a = ap.parse_args()
-    port = free_port()
-    with tempfile.TemporaryDirectory() as state:
-        log = open(Path(state) / "gateway.log", "w")  # noqa: SIM115
-        gw = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "cli.main",
-                "sim",
-                "--listen",
-                locator(port),
-                "--state-dir",
-                state,
-            ],
-            cwd=ROOT,
-            stdout=log,
-            stderr=subprocess.STDOUT,
-        )
-        c = zenoh.Config()
-        c.insert_json5("mode", '"client"')
-        c.insert_json5("connect/endpoints", json.dumps([locator(port)]))
-        c.insert_json5("scouting/multicast/enabled", "false")
-        while True:
-            try:
-                s = zenoh.open(c)
-                if any(r.ok is not None for r in s.get("_gateway/info", timeout=1.0)):
-                    break
-                s.close()
-            except zenoh.ZError:
-                pass
-            time.sleep(0.2)
-        proc = psutil.Process(gw.pid)
+    with rgw_sim() as (s, proc):
         rss0, th0 = proc.memory_info().rss, proc.num_threads()
         q0 = joints(s)
         prober = Prober(s)
@@ -125,9 +90,8 @@ def main() -> None:
                 f"{len(problems)} wrong, gateway RSS {proc.memory_info().rss / 2**20:.0f} MiB",
                 flush=True,
             )
-            alive = gw.poll() is None
-            if not alive:
-                problems.append(f"the gateway exited with {gw.returncode}")
+            if not proc.is_running() or proc.status() == psutil.STATUS_ZOMBIE:
+                problems.append("the gateway exited")
                 break
         wall = time.perf_counter() - t0
         q1 = joints(s)
@@ -142,10 +106,6 @@ def main() -> None:
         print(f"- largest joint change over the run: {np.abs(q1 - q0).max():.2e} rad")
         print(f"- gateway RSS {rss0 / 2**20:.0f} -> {rss1 / 2**20:.0f} MiB, threads {th0} -> {th1}")
         prober.close()
-        s.close()
-        gw.terminate()
-        gw.wait(timeout=20)
-        log.close()
 
 
 if __name__ == "__main__":

@@ -14,10 +14,7 @@ after warm-up.
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
 import sys
-import tempfile
 import threading
 import time
 import uuid
@@ -31,18 +28,14 @@ import psutil
 import zenoh
 
 from bench.common import machine
-from tests.conftest import free_port, locator
+from bench.sim_process import rgw_sim
 
-ROOT = Path(__file__).resolve().parent.parent
 MP = zenoh.Encoding("application/msgpack")
 JSON = zenoh.Encoding("application/json")
 
 
-def client(port: int) -> zenoh.Session:
-    c = zenoh.Config()
-    c.insert_json5("mode", '"client"')
-    c.insert_json5("connect/endpoints", json.dumps([locator(port)]))
-    return zenoh.open(c)
+def alive(proc: psutil.Process) -> bool:
+    return proc.is_running() and proc.status() != psutil.STATUS_ZOMBIE
 
 
 def ask(s: zenoh.Session, key: str, obj: object | None, timeout: float = 5.0) -> object:
@@ -59,35 +52,9 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--interval", type=float, default=60.0)
     a = ap.parse_args()
-    port = free_port()
     stop = threading.Event()
     counts: Counter[str] = Counter()
-    with tempfile.TemporaryDirectory() as state:
-        log = open(Path(state) / "gateway.log", "w")  # noqa: SIM115
-        gw = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "cli.main",
-                "sim",
-                "--listen",
-                locator(port),
-                "--state-dir",
-                state,
-            ],
-            cwd=ROOT,
-            stdout=log,
-            stderr=subprocess.STDOUT,
-        )
-        while True:
-            try:
-                s = client(port)
-                if ask(s, "_gateway/info", None, 1.0) is not None:
-                    break
-                s.close()
-            except zenoh.ZError:
-                pass
-            time.sleep(0.2)
+    with rgw_sim() as (s, proc):
         codes: Counter[str] = Counter()
 
         def on_event(sample: zenoh.Sample) -> None:
@@ -148,11 +115,10 @@ def main() -> None:
         ]
         for t in threads:
             t.start()
-        proc = psutil.Process(gw.pid)
         print(f"# soak: {machine()}; {a.minutes:g} min, a line every {a.interval:g} s", flush=True)
         t0 = time.monotonic()
         last: Counter[str] = Counter()
-        while time.monotonic() - t0 < a.minutes * 60 and gw.poll() is None:
+        while time.monotonic() - t0 < a.minutes * 60 and alive(proc):
             time.sleep(min(a.interval, a.minutes * 60 - (time.monotonic() - t0)))
             now = Counter(counts)
             delta = {k: now[k] - last[k] for k in sorted(now)}
@@ -169,12 +135,8 @@ def main() -> None:
             t.join(timeout=70)
         for sub in subs:
             sub.undeclare()
-        s.close()
-        alive = gw.poll() is None
-        gw.terminate()
-        gw.wait(timeout=20)
-        log.close()
-        print(f"- the gateway {'ran to the end' if alive else 'EXITED EARLY'}", flush=True)
+        lasted = alive(proc)
+    print(f"- the gateway {'ran to the end' if lasted else 'EXITED EARLY'}", flush=True)
 
 
 if __name__ == "__main__":
