@@ -20,6 +20,7 @@ from skimage.graph import MCP_Geometric
 from backends.navstack.costmap import Costmap
 from backends.navstack.map_store import FREE, OCCUPIED, GridMap
 from backends.navstack.planner import GlobalPlanner, PlanError, path_length
+from backends.navstack.scan import Scan
 from backends.navstack.se2 import wrap, yaw_of_quaternion
 from backends.sim import SimBackend
 from backends.sim.reference_map import reference_map, scene_model
@@ -369,3 +370,36 @@ def test_a_blocked_doorway_fails_after_the_recoveries(nav: Nav) -> None:
         assert sim_until(b, lambda: still(w), 3.0)
     finally:
         robot.node.query(key, SimReply, {"name": "box_1", "park": True}, 5.0)
+
+
+def test_the_obstacle_layer_marks_and_clears() -> None:
+    """What a lidar sees that the map does not have becomes lethal on the costmap, and
+    is cleared once beams pass where it was; returns on the map's own walls are left to
+    the static layer (the walls are not thickened)."""
+    cells = np.full((80, 120), FREE, np.int8)
+    cells[:, -1] = OCCUPIED  # a wall at x = 5.95
+    cm = Costmap(GridMap(cells, 0.05))
+    static_lethal = cm.lethal.copy()
+    n = 271
+    angles = np.linspace(-math.pi / 4, math.pi / 4, n)
+
+    def scan(first: float) -> Scan:
+        r = np.full(n, 5.0)
+        r[np.abs(angles) < 0.05] = first  # something ahead, in the middle beams
+        return Scan.from_ranges(
+            0.0, "laser_forward_link", r, -math.pi / 4, angles[1] - angles[0], 0.05, 12.0
+        )
+
+    pose = (1.0, 2.0, 0.0)  # the lidar at x = 1.31: beams end at 6.31 ... beyond the wall
+    assert cm.integrate(pose, scan(1.5))
+    ahead = cm.cell(1.31 + 1.5 + 0.02, 2.0)
+    assert ahead is not None and cm.obstacles[ahead] and cm.lethal[ahead]
+    for _ in range(20):  # the obstacle left: beams now pass through its cell
+        cm.integrate(pose, scan(4.0))
+    assert not cm.obstacles[ahead]
+    assert not cm.obstacles.any() and (cm.lethal == static_lethal).all()
+    # returns on the map's own wall (within range now) stay with the static layer
+    near = (4.0, 2.0, 0.0)
+    for _ in range(3):
+        cm.integrate(near, scan(6.0 - 4.31))
+    assert not cm.obstacles.any(), "the wall was thickened by its own returns"

@@ -46,7 +46,7 @@ class CostmapParams:
     robot_radius: float = 0.33
     inflation_radius: float = 0.8
     cost_scaling_factor: float = 5.0
-    #: lidar returns beyond this mark nothing (m)
+    #: lidar returns beyond this mark nothing; their beams clear up to it (m)
     obstacle_max_range: float = 3.5
     #: returns closer than this to a static obstacle are that obstacle (m)
     static_tolerance: float = 0.15
@@ -90,9 +90,14 @@ class Costmap:
         p = scan.points
         if len(p) == 0:
             return False
-        r = np.hypot(p[:, 0] - scan.origin[0], p[:, 1] - scan.origin[1])
-        p = p[r <= self.params.obstacle_max_range]
-        self._seen.integrate(pose, p, scan.origin)
+        o = np.asarray(scan.origin)
+        r = np.hypot(p[:, 0] - o[0], p[:, 1] - o[1])
+        near = r <= self.params.obstacle_max_range
+        self._seen.integrate(pose, p[near], scan.origin)
+        if not near.all():  # longer beams clear up to the range, and mark nothing
+            far = p[~near]
+            cut = o + (far - o) * (self.params.obstacle_max_range / r[~near])[:, None]
+            self._seen.integrate(pose, cut, scan.origin, mark_ends=False)
         h, w = self.shape
         marked = self._seen.occupied_mask()[:h, :w] & ~self._near_static
         if np.array_equal(marked, self.obstacles):

@@ -46,10 +46,15 @@ class OccupancyGrid:
         return out
 
     def integrate(
-        self, pose: Pose2, points: NDArray[np.float64], origin: tuple[float, float]
+        self,
+        pose: Pose2,
+        points: NDArray[np.float64],
+        origin: tuple[float, float],
+        mark_ends: bool = True,
     ) -> None:
         """Add one scan (``points`` and sensor ``origin`` in the base frame) seen from
-        base ``pose``."""
+        base ``pose``; with ``mark_ends=False`` the beams only clear (beams cut at a
+        range limit: their ends are not returns)."""
         if len(points) == 0:
             return
         ends = transform(pose, points)
@@ -75,6 +80,8 @@ class OccupancyGrid:
         flat = self.logodds.reshape(-1)
         free_u = np.flatnonzero(mark)
         flat[free_u] = np.maximum(flat[free_u] - L_FREE, -L_MAX)
+        if not mark_ends:
+            return
         mark[:] = False
         mark[end_flat] = True
         end_u = np.flatnonzero(mark)
