@@ -8,6 +8,7 @@ import os
 import signal
 import socket
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -216,22 +217,28 @@ def import_mujoco() -> None:
         ) from None
 
 
-def wait_for_cameras(backend: Any) -> str | None:
-    """Wait for the simulated cameras' renderer (None: no cameras); CANNOT_SERVE, with
-    the cause and the way out, when it cannot start (no OpenGL, say): a robot developer
-    who did not ask for ``--no-cameras`` expects cameras, not silent topics."""
+def wait_for_cameras(backend: Any, stop: threading.Event) -> str | None:
+    """Wait for the simulated cameras' renderer (None: no cameras, or ``stop`` came
+    first); CANNOT_SERVE, with the cause and the way out, when it cannot start (no
+    OpenGL, say): a robot developer who did not ask for ``--no-cameras`` expects
+    cameras, not silent topics. A slow start is not a failure: it waits as long as the
+    renderer lives (it answers, or ends, at start)."""
     cameras = getattr(backend, "cameras", None)
     if cameras is None:
         return None
-    from backends.sim.cameras import CamerasUnavailable
-
-    try:
-        cameras.wait_ready()
-    except CamerasUnavailable as e:
+    t0 = time.monotonic()
+    warned = False
+    while not cameras.ready.wait(0.1):
+        if stop.is_set():
+            return None
+        if not warned and time.monotonic() - t0 > 60.0:
+            print("rgw sim: the cameras' renderer has not answered in 60 s; waiting", flush=True)
+            warned = True
+    if cameras.error is not None:
         raise CliError(
-            f"the cameras cannot start: {e}; or run without them: rgw sim --no-cameras",
+            f"the cameras cannot start: {cameras.error}; or run without them: rgw sim --no-cameras",
             CANNOT_SERVE,
-        ) from None
+        )
     return str(cameras.describe())
 
 
@@ -312,8 +319,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise CliError(f"--zenoh-config: {e}", CANNOT_SERVE) from None
     except zenoh.ZError as e:
         raise CliError(f"cannot serve on {', '.join(listen)}: {plain(e)}", CANNOT_SERVE) from None
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     try:
-        cameras = wait_for_cameras(backend)
+        cameras = wait_for_cameras(backend, stop)
     except CliError:
         gw.close()
         raise
@@ -326,9 +336,6 @@ def cmd_serve(args: argparse.Namespace) -> int:
         except Exception as e:  # no OpenGL, a display that refuses the window
             gw.close()
             raise CliError(f"--viewer: MuJoCo's viewer did not open: {e}", FAILED) from None
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
     print(
         f"robot-gateway: backend {backend.name}, names {names}, listening on "
         f"{', '.join(listen)}"
