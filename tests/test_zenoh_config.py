@@ -31,6 +31,17 @@ def _serve(state_dir: Path, *args: str) -> subprocess.Popen[str]:
     )
 
 
+def _startup_line(p: subprocess.Popen[str]) -> str:
+    """The gateway's "listening on" line; a library may log before it (PyOpenGL does
+    when MUJOCO_GL is set), so a few lines are read, not one."""
+    assert p.stdout is not None
+    for _ in range(20):
+        line = p.stdout.readline()
+        if "listening on" in line or not line:
+            return line
+    return ""
+
+
 def _stop(p: subprocess.Popen[str]) -> str:
     p.terminate()
     try:
@@ -83,8 +94,7 @@ def test_a_tls_only_file_gives_a_tls_only_gateway(tmp_path: Path) -> None:
     )
     p = _serve(tmp_path, "--zenoh-config", str(cfg))
     try:
-        assert p.stdout is not None
-        line = p.stdout.readline()
+        line = _startup_line(p)
         assert f"listening on tls/127.0.0.1:{port}" in line, line + _stop(p)
         assert _listening(p.pid) == [port]  # and nothing else: no plaintext listener
         ok, routers = _info(_client(f"tls/127.0.0.1:{port}", certs.ca))
@@ -102,8 +112,7 @@ def test_a_flag_wins_over_the_file(tmp_path: Path) -> None:
     cfg.write_text(json.dumps({"listen": {"endpoints": [locator(file_port)]}}))
     p = _serve(tmp_path, "--zenoh-config", str(cfg), "--listen", locator(flag_port))
     try:
-        assert p.stdout is not None
-        assert f"listening on {locator(flag_port)}" in p.stdout.readline()
+        assert f"listening on {locator(flag_port)}" in _startup_line(p)
         assert _listening(p.pid) == [flag_port]
         assert _info(_client(locator(flag_port)))[0]
     finally:
