@@ -114,10 +114,19 @@ class NavGoal(PoseStamped):
 
 @struct
 class RelativeGoal(PoseStamped):
-    """``/control/ctrl_pose``: a planar pose relative to the current base pose (straight
-    lines and turns in place, no avoidance)."""
+    """``/control/ctrl_pose``: a planar pose relative to the current base pose, in the
+    frame ``base_footprint`` (``header.frame_id`` "base_footprint" or empty), with a
+    unit quaternion: turn in place, straight line, turn in place; it stops if an
+    obstacle comes within 0.25 m in the direction of motion (ruling 17)."""
 
     def __post_init__(self) -> None:
+        if self.header.frame_id not in ("", "base_footprint"):
+            raise CommandError(
+                "bad_value",
+                'a relative goal is in the base\'s frame ("base_footprint" or ""), got '
+                f"{quote(self.header.frame_id)}",
+                "header.frame_id",
+            )
         check_planar_pose("pose", self.pose)
 
 

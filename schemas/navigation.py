@@ -166,13 +166,15 @@ DeleteMap = service("nav_interfaces/srv/DeleteMap", DeleteMap_Request, DeleteMap
 
 
 class AutoCharging_Goal(Strict):
-    """``force``: dock even when the battery does not need it."""
+    """``force`` (ruling 18): with ``force = true`` the robot docks again even when it is
+    already on the dock (it drives off and docks anew); with ``force = false`` a robot
+    already on the dock (charging) succeeds at once, without moving."""
 
     force: bool = False
 
 
 class AutoCharging_Feedback(Lenient):
-    """``state``: "running", "succeeded" or "failed"."""
+    """``state``: "running", "succeeded" or "failed" (the document's words, ruling 18)."""
 
     state: str = ""
 

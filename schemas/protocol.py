@@ -15,14 +15,15 @@ from ._base import (
     Lenient,
     Strict,
     check_finite_scalar,
+    message,
     quote,
 )
 from .catalog import Endpoint
 from .joints import JOINT_NAMES
-from .std import Time
+from .std import Header, Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.11"
+CONTRACT_VERSION: Final = "1.12"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -246,6 +247,24 @@ class SimPlaceObstacle_Request(Strict):
             raise CommandError(
                 "out_of_range", f"must be in [-2 pi, 2 pi] rad, got {self.yaw}", "yaw"
             )
+
+
+@message("robot_gateway/msg/SimCharging")
+class SimCharging(Lenient):
+    """``_sim/charging`` (sim only, 10 Hz): whether the robot's charging contacts touch
+    the dock's. ``along`` (m) is the robot's pad tip along the dock's outward normal
+    from the dock's pad tip (the pads meet at <= 0), ``lateral`` (m) sideways along the
+    dock's face, ``vertical`` (m) the height difference, ``angle`` (rad) the robot's
+    heading from the dock's normal (the robot backs onto the dock: its contacts are on
+    the back of the base); ``charging`` when they meet within the tolerances of
+    docs/navigation.md."""
+
+    header: Header = msgspec.field(default_factory=Header)
+    charging: bool = False
+    along: float = 0.0
+    lateral: float = 0.0
+    vertical: float = 0.0
+    angle: float = 0.0
 
 
 class SimReply(Lenient):

@@ -21,8 +21,12 @@ def providers(
     map_dir: Path, state_file: Path | None, base: Provider | None = None
 ) -> list[Provider]:
     """The stack (``/feedback/chassis_pose``, ``/map``, ``/tf``; the supervisor's node
-    host), its three service providers and the navigator (``/control/nav2_pose``, which
-    drives ``base``: the backend), sharing one state."""
+    host), its three service providers, the navigator (``/control/nav2_pose``, which
+    drives ``base``: the backend), ``/control/ctrl_pose`` and docking
+    (``/save_charging_pose``, ``/auto_charing``), sharing one state."""
+    from .base_driver import BaseDriver
+    from .ctrl_pose import CtrlPose
+    from .docking import Docking
     from .localization_node import LocalizationNode
     from .map_manager import MapManager
     from .mapping_node import MappingNode
@@ -31,4 +35,13 @@ def providers(
 
     stack = NavStack(map_dir, state_file)
     nav = Navigator(stack, base)
-    return [stack, MapManager(stack), MappingNode(stack), LocalizationNode(stack), nav]
+    driver = BaseDriver(base)
+    return [
+        stack,
+        MapManager(stack),
+        MappingNode(stack),
+        LocalizationNode(stack),
+        nav,
+        CtrlPose(stack, driver, nav),
+        Docking(stack, driver, nav),
+    ]

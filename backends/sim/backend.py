@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import logging
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Final, Literal
 
 import msgspec
 import numpy as np
@@ -29,11 +29,12 @@ from gateway.robot import HOME, limits_from_description, mjcf
 from gateway.robot.parts import Tool
 from gateway.robot.urdf import FrameTree
 from gateway.supervisor import atomic_write
-from schemas import JOINT_NAMES, CommandError
+from schemas import JOINT_NAMES, CommandError, Time
 from schemas.protocol import SimMotorDropout_Request, SimPlaceObstacle_Request, SimReply
 
 from . import world
 from .cameras import Rig, SimCameras
+from .charging import ChargingContacts
 from .obstacles import Obstacles
 from .periphery import PROVIDES as PERIPHERY
 from .periphery import Periphery
@@ -44,6 +45,9 @@ PROVIDES = CORE | PERIPHERY
 BASE_COMMANDS = frozenset({"/control/cmd_vel", "/control/omni_chassis"})
 log = logging.getLogger("robot_gateway.sim")
 AUTONOMOUS = 1
+#: sim only: whether the charging contacts touch (docs/navigation.md), every 100 cycles
+CHARGING: Final = "/_sim/charging"
+CHARGING_EVERY: Final = 100
 
 
 def parse_end_effector(spec: str) -> tuple[Tool, Tool]:
@@ -97,6 +101,7 @@ class SimBackend(RobotCore):
         self.robot = MujocoRobot(xml, HOME)
         self.periphery = Periphery(self.robot.model, self.robot.data, self.tools)
         self.obstacles = Obstacles(self.robot.model, self.robot.data)
+        self.charging = ChargingContacts(self.robot.model, self.robot.data)
         super().__init__(
             self.robot,
             # the controller's model: the same robot, tools rigid on the wrists, base fixed
@@ -128,7 +133,7 @@ class SimBackend(RobotCore):
 
     # --- the navigation stack -----------------------------------------------------------
 
-    extra_topics = (("/_sim/ground_truth", "state"),)
+    extra_topics = (("/_sim/ground_truth", "state"), (CHARGING, "state"))
 
     def companions(self, state_dir: Path | None) -> list[Provider]:
         """The simulated robot's navigation stack, with its maps in ``map_dir`` (default
@@ -169,6 +174,8 @@ class SimBackend(RobotCore):
 
     def after_step(self, k: int, t: float) -> None:
         self.periphery.publish(k, t, self.hub)
+        if k % CHARGING_EVERY == 0:
+            self.hub.publish(CHARGING, self.charging.state(Time.from_seconds(t)))
 
     def sim_services(self) -> dict[str, tuple[type[msgspec.Struct], SimHandler]]:
         return {

@@ -35,7 +35,10 @@ WALLS: Final = (
 )
 WALL_HEIGHT: Final = 2.5
 TABLE: Final = (1.8, 1.6, 0.4, 0.6, 0.75)  # centre x, y, half x, half y, height
-DOCK: Final = (-2.85, -2.0)  # the charger, against the back wall
+#: the charger against the back wall: its centre (x, y); a box 0.2 m deep, 0.5 m wide and
+#: 0.4 m high (above the lidars' plane at 0.3 m, so they see its face), facing +x
+DOCK: Final = (-2.85, -2.0)
+DOCK_HALF: Final = (0.1, 0.25, 0.2)
 #: The grasp scene's box: centre (x, y, z) in m, half size, mass kg.
 GRASP_BOX: Final = ((0.35, -0.25, 0.90), 0.02, 0.1)
 #: The room's inside (x0, y0, x1, y1) in m, between the walls' faces.
@@ -116,8 +119,8 @@ def scene(name: str = "room") -> str:
     </body>""")
     dx, dy = DOCK
     parts.append(f"""    <body name="charging_dock" pos="{dx:g} {dy:g} 0">
-      <geom type="box" pos="0 0 0.15" size="0.1 0.25 0.15" rgba="0.2 0.2 0.25 1" contype="2"
-            conaffinity="1"/>
+      <geom name="dock" type="box" pos="0 0 0.2" size="0.1 0.25 0.2" rgba="0.2 0.2 0.25 1"
+            contype="2" conaffinity="1"/>
       <site name="charging_contacts" pos="0.11 0 0.1" size="0.02"/>
     </body>
     <geom name="shelf" type="box" pos="4.5 -2.2 0.9" size="0.25 0.6 0.9"

@@ -77,6 +77,9 @@ def robot_xml(
         'size="0.01"/>',
     ]
     if floating:
+        # the charging contacts on the back, at the dock's contacts' height (the sim's
+        # charging check): the robot backs onto the dock, its hands reach ahead of the base
+        out.append(f'{pad}  <site name="base_charging_contacts" pos="-0.31 0 0.1" size="0.02"/>')
         out.append(parts.base_modules())
     if "base" in extras:
         out.append(extras["base"])
