@@ -194,3 +194,21 @@ def test_a_vanished_stop_on_loss_client_cancels_its_navigation(tmp_path: Path) -
             w.close()
     finally:
         gw.close()
+
+
+def test_the_hands_stop_too_and_a_clean_close_counts(
+    rig: tuple[SimBackend, Robot, str],
+) -> None:
+    """A hand in velocity mode keeps closing on its own; the dead-man stops it where it
+    is. Closing the client undeclares its token as a death would."""
+    b, _robot, where = rig
+    hand = b.periphery.hands["left"]
+    with connect(where, timeout=20, stop_on_loss=True) as driver:
+        driver.left_hand.set([10.0] * 6, mode="velocity")  # 0.2 rad/s: seconds to close
+        assert sim_until(b, lambda: float(np.abs(hand.velocity).max()) > 0, 2.0)
+        q0 = hand.d.qpos[hand.q].copy()
+        assert sim_until(b, lambda: float(np.abs(hand.d.qpos[hand.q] - q0).max()) > 0.02, 2.0)
+    assert sim_until(b, lambda: not hand.velocity.any(), 1.0)
+    t_stop = hand.target.copy()
+    sim_until(b, lambda: False, 0.5)
+    assert np.array_equal(hand.target, t_stop)  # the target no longer moves

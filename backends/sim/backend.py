@@ -206,9 +206,10 @@ class SimBackend(RobotCore):
         self.periphery.base.stop(self.robot.time)
 
     def hold(self, why: str) -> None:
-        """The base comes to rest within its acceleration limits, and the joints hold
+        """The base comes to rest within its acceleration limits, the hands and
+        grippers stop moving (keeping their grip), and the joints hold
         (:meth:`RobotCore.hold`)."""
-        self.periphery.base.stop(self.robot.time)
+        self.periphery.hold(self.robot.time)
         super().hold(why)
 
     def on_command(self, name: str, msg: Any) -> None:

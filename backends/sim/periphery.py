@@ -127,6 +127,15 @@ class Periphery:
         else:
             self.grippers[side].command(msg.position[0])
 
+    def hold(self, t: float) -> None:
+        """The whole robot holds: the base comes to rest within its limits, the hands
+        and grippers stop moving and keep their grip."""
+        self.base.stop(t)
+        for hand in self.hands.values():
+            hand.hold()
+        for gripper in self.grippers.values():
+            gripper.hold()
+
     # --- the loop ------------------------------------------------------------------------
 
     def update(self, t: float, dt: float) -> None:

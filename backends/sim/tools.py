@@ -75,6 +75,12 @@ class Hand:
             else:
                 self.current[k] = value / 100.0
 
+    def hold(self) -> None:
+        """Stop moving (the whole robot holds): joints in velocity mode stop where
+        their target is; position targets (reached at once) and grip currents stay, so
+        a held object is not dropped."""
+        self.velocity[:] = 0.0
+
     def update(self, dt: float) -> None:
         d = self.d
         q, qd = d.qpos[self.q], d.qvel[self.v]
@@ -119,6 +125,11 @@ class Gripper:
 
     def command(self, percent: float) -> None:
         self.goal = (1.0 - percent / 100.0) * FINGER_OPEN
+
+    def hold(self) -> None:
+        """Stop the fingers' ramp where it is (the whole robot holds); a grip already
+        squeezing keeps its force."""
+        self.goal = self.target
 
     def update(self, dt: float) -> None:
         step = GRIPPER_SPEED * dt
