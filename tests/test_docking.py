@@ -200,6 +200,21 @@ def test_ctrl_pose_stops_short_of_an_obstacle(sim: tuple[SimBackend, Robot, Watc
         assert place(robot, name="box_2", park=True).success
 
 
+def test_a_client_cmd_vel_cancels_ctrl_pose(sim: tuple[SimBackend, Robot, Watch]) -> None:
+    b, robot, w = sim
+    sim_wait(b, 0.3)  # scans without the box the last test parked
+    robot.publish("/control/ctrl_pose", pose_msg(0.0, 0.0, math.radians(90.0), 6, ""))
+    assert sim_until(b, lambda: any(s.state == "driving" for s in w.by_stamp(6)), 5.0)
+    sim_wait(b, 0.3)
+    robot.publish("/control/cmd_vel", {"linear": {"x": 0.0}, "angular": {"z": 0.0}})
+    s = ended(w, 6, timeout=10)
+    assert s.state == "canceled" and "cmd_vel" in s.reason, s.reason
+    sim_wait(b, 0.6)  # the base brakes, then stays (the client's zero twist holds it)
+    yaw = truth(b)[2]
+    sim_wait(b, 0.5)
+    assert abs(wrap(truth(b)[2] - yaw)) < 0.01
+
+
 def switch(robot: Robot, mode: int) -> None:
     res = robot.action(
         "/supervisor/change_system_mode",

@@ -221,11 +221,15 @@ class BaseDriver:
                         return Outcome(False, "the lidar scans stopped", "failed")
                     d = blocked(pts, vx, wz, p)
                     if d is not None:
-                        where = ("ahead" if vx > 0 else "behind") if vx != 0 else "of the turn"
+                        if vx != 0:
+                            where = "ahead" if vx > 0 else "behind"
+                            rule = "within the clearance plus the braking distance"
+                        else:
+                            where, rule = "from the base", "inside the circle the turn sweeps"
                         return Outcome(
                             False,
-                            f"stopped: an obstacle {d:.2f} m {where} (within {p.clearance:g} m "
-                            "of the direction of motion, with the braking distance)",
+                            f"stopped: an obstacle {d:.2f} m {where} ({rule}; ctrl_pose keeps "
+                            f"{p.clearance:g} m in the direction of motion)",
                             "blocked",
                         )
                 try:
