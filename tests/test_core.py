@@ -167,3 +167,36 @@ def left_offset(d: float) -> list[float]:
     x = HOME_Q[LEFT].copy()
     x[0] += d
     return x.tolist()
+
+
+def test_a_gateway_closed_mid_motion_ends_the_goal(tmp_path: Path) -> None:
+    """Closing the gateway while a motion runs ends its goal (ABORTED, if anyone still
+    asks), so no goal thread is left waiting for a loop that has stopped: the process
+    exits instead of joining that thread for ever at interpreter exit."""
+    import threading
+
+    def goal_threads() -> list[threading.Thread]:
+        return [t for t in threading.enumerate() if t.name.startswith("rgw-goal")]
+
+    before = set(goal_threads())
+    port = free_port()
+    b = PinocchioBackend(speed=1.0)
+    gw = Gateway(b, listen=[locator(port)], state_dir=tmp_path)
+    try:
+        with connect(locator(port), timeout=20) as robot:
+            assert prop(robot, "SpeedRatio", "0.05").success
+            target = HOME_Q[LEFT].copy()
+            target[0] += 1.0
+            g = robot.send_goal(
+                "/control/move_robot",
+                {"type": "MoveJoint", "motion_group": "Primary", "target": target.tolist()},
+            )
+            assert wait_until(lambda: g.inner.status == 2, 10)  # EXECUTING
+            gw.close()
+    finally:
+        gw.close()
+
+    def left_behind() -> list[threading.Thread]:
+        return [t for t in goal_threads() if t not in before and t.is_alive()]
+
+    assert wait_until(lambda: not left_behind(), 5), left_behind()

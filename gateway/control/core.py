@@ -290,6 +290,14 @@ class RobotCore(Backend):
         m = ctl.submit(goal.goal, ticket)
         canceled = False
         while not m.done.wait(0.05):
+            if self._stop.is_set():  # the loop that would end the motion is gone
+                return goal.abort(
+                    MoveRobot_Result(
+                        success=False,
+                        request_id=m.request_id,
+                        message="the gateway stopped while the motion ran",
+                    )
+                )
             if goal.cancel_requested and not canceled:
                 ctl.cancel(m)
                 canceled = True
