@@ -244,39 +244,6 @@ def test_leaving_a_goal_handle_cancels_it(robot: Robot) -> None:
     assert exc.value.code == "canceled" and exc.value.status == S.STATUS_CANCELED
 
 
-def test_no_feedback_callback_after_action_returns(robot: Robot) -> None:
-    """Feedback travels apart from the result, so the last one may arrive after it:
-    ``action()`` returns only once no callback runs, and none runs afterwards."""
-    from gateway.client.goals import FeedbackGate
-
-    prop(robot, "SpeedRatio", "1")
-    seen: list[Any] = []
-    res = robot.action(MOVE, {**SLOW_TORSO, "target": [0.05, -0.1, 0.05]}, seen.append, timeout=30)
-    assert res.status == S.STATUS_SUCCEEDED and seen  # it had feedback while it ran
-    # the gate action() puts around the callback: close() waits for a running callback,
-    # and a feedback after close() (a late sample) calls nothing
-    inside, release = threading.Event(), threading.Event()
-
-    def slow(fb: Any) -> None:
-        inside.set()
-        release.wait(5)
-        seen.append(fb)
-
-    gate = FeedbackGate(slow)
-    worker = threading.Thread(target=gate, args=("running",))
-    worker.start()
-    assert inside.wait(5)
-    closer = threading.Thread(target=gate.close)
-    closer.start()
-    assert closer.is_alive()  # close() waits for the callback that runs
-    release.set()
-    closer.join(5)
-    worker.join(5)
-    n = len(seen)
-    gate("late")
-    assert len(seen) == n and seen[-1] == "running"
-
-
 def test_subscription_is_iterable_with_recv_and_try_recv(robot: Robot) -> None:
     with robot.subscribe("/feedback/joint", keep=5) as joints:
         first = joints.recv(timeout=5)

@@ -63,6 +63,8 @@ def test_modes_start_and_stop_their_nodes(tmp_path: Path) -> None:
                 timeout=30,
             )
             assert res.result.success
+            # the last feedback may come just after the result (its own channel)
+            assert wait_until(lambda: len(fb) >= 4, 5), fb
             assert fb[:4] == [
                 "stopping localization_node",
                 "stopped localization_node",

@@ -26,7 +26,7 @@ from .aparts import (
     AsyncTorso,
 )
 from .connection import ConnectionState
-from .goals import AsyncGoal, FeedbackGate
+from .goals import AsyncGoal
 from .robot import Robot, connect
 from .state import RobotState
 from .subscription import AsyncSubscription
@@ -151,15 +151,9 @@ class AsyncRobot:
         on_feedback: Callable[[Any], None] | None = None,
         timeout: float | None = None,
     ) -> GetResultResponse:
-        """Send a goal and await its result; cancelling the task cancels the goal.
-        ``on_feedback`` is not called once this returns (see :class:`FeedbackGate`)."""
-        gate = FeedbackGate(on_feedback) if on_feedback is not None else None
-        try:
-            async with await self.send_goal(name, goal, gate) as g:
-                return await g.result(timeout)
-        finally:
-            if gate is not None:
-                gate.close()
+        """Send a goal and await its result; cancelling the task cancels the goal."""
+        async with await self.send_goal(name, goal, on_feedback) as g:
+            return await g.result(timeout)
 
 
 class _Connecting:

@@ -12,8 +12,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import threading
-from collections.abc import Callable, Generator
+from collections.abc import Generator
 from typing import Any
 
 from schemas import TERMINAL, CancelGoalResponse, GetResultResponse
@@ -25,26 +24,6 @@ log = logging.getLogger("robot_gateway.client")
 
 #: How long a cancel sent on the way out (Ctrl-C, task cancelled, ``with`` left) may take.
 CANCEL_TIMEOUT_S = 2.0
-
-
-class FeedbackGate:
-    """``on_feedback`` until :meth:`close`, never after: feedback travels on another
-    channel than the result, so a last feedback may arrive after it; ``action()`` closes
-    the gate before it returns, so a caller's callback does not run (or print) after the
-    call it was given to has returned. The handle's ``feedback`` list still gets it."""
-
-    def __init__(self, fn: Callable[[Any], None]) -> None:
-        self._fn: Callable[[Any], None] | None = fn
-        self._lock = threading.Lock()
-
-    def __call__(self, feedback: Any) -> None:
-        with self._lock:  # held while the callback runs: close() waits for it
-            if self._fn is not None:
-                self._fn(feedback)
-
-    def close(self) -> None:
-        with self._lock:
-            self._fn = None
 
 
 class Goal:

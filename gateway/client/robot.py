@@ -34,7 +34,7 @@ from ..transport.codec import translate
 from ..transport.errors import GatewayError, GatewayLost, GatewayNotFound, Timeout
 from ..transport.keys import client_token
 from .connection import Connection, ConnectionState, check_contract, open_node, query_info
-from .goals import FeedbackGate, Goal
+from .goals import Goal
 from .handles import MOVE
 from .parts import Arm, Base, Feeds, Gripper, Group, Hand, Joints, Torso
 from .state import RobotState
@@ -271,15 +271,9 @@ class Robot:
         on_feedback: Callable[[Any], None] | None = None,
         timeout: float | None = None,
     ) -> GetResultResponse:
-        """Send a goal and wait for its result; Ctrl-C while waiting cancels the goal.
-        ``on_feedback`` is not called once this returns (see :class:`FeedbackGate`)."""
-        gate = FeedbackGate(on_feedback) if on_feedback is not None else None
-        try:
-            with self.send_goal(name, goal, gate) as g:
-                return g.result(timeout)
-        finally:
-            if gate is not None:
-                gate.close()
+        """Send a goal and wait for its result; Ctrl-C while waiting cancels the goal."""
+        with self.send_goal(name, goal, on_feedback) as g:
+            return g.result(timeout)
 
     # --- the connection's hooks -------------------------------------------------------
 
