@@ -475,3 +475,37 @@ def test_a_full_shared_memory_pool_falls_back_to_bytes() -> None:
     assert enabled(off)  # Zenoh's default
     off.insert_json5("transport/shared_memory/enabled", "false")
     assert not enabled(off) and SharedImages.open(off, 1 << 20) is None
+
+
+def test_a_dead_renderer_is_told_on_info_and_events(tmp_path: Path) -> None:
+    """The renderer dies (here: killed, as a crash or the OOM killer would): the camera
+    topics turn unavailable on ``_gateway/info`` and an event says why, while the rest
+    of the robot goes on being served."""
+    from gateway.client import connect
+    from schemas import Event, GatewayInfo
+
+    port = free_port()
+    backend = SimBackend(speed=1.0, cameras=parse_overrides(SMALL))
+    gw = Gateway(backend, listen=[locator(port)], state_dir=tmp_path)
+    try:
+        assert backend.cameras is not None and backend.cameras.proc is not None
+        backend.cameras.wait_ready()
+        with connect(locator(port), timeout=10.0) as robot:
+
+            def cameras_available() -> set[bool]:
+                info = robot.node.query("_gateway/info", GatewayInfo)
+                return {e.available for e in info.endpoints if e.plain_name in TOPICS}
+
+            assert cameras_available() == {True}
+            events: list[Event] = []
+            with robot.events(events.append):
+                backend.cameras.proc.kill()  # the gateway's own child, by its pid
+                assert wait_until(lambda: cameras_available() == {False}, timeout=10)
+                assert wait_until(lambda: any(e.code == "unavailable" for e in events), 10)
+            e = next(e for e in events if e.code == "unavailable")
+            assert "renderer exited unexpectedly" in e.message and e.source.startswith("/camera")
+            info = robot.node.query("_gateway/info", GatewayInfo)
+            avail = {e.plain_name: e.available for e in info.endpoints}
+            assert avail["/control/cmd_vel"] and avail["/feedback/joint"]
+    finally:
+        gw.close()

@@ -126,6 +126,11 @@ class SimBackend(RobotCore):
         if self.cameras is not None:
             self.cameras.start(hub)
 
+    def available(self, name: str) -> bool:
+        if self.cameras is not None and name in self.cameras.provides:
+            return self.cameras.running  # a dead renderer publishes nothing
+        return super().available(name)
+
     def stop(self) -> None:
         super().stop()  # the loop first: it feeds the cameras
         if self.cameras is not None:

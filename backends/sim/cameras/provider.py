@@ -159,6 +159,16 @@ class SimCameras:
             with contextlib.suppress(Exception):  # the gateway is closing
                 hub.report("/camera/left_eye", "unavailable", f"cameras: {message}")
 
+    @property
+    def running(self) -> bool:
+        """Whether the renderer is starting or serving: not failed, its process alive.
+
+        ``_gateway/info`` answers the camera topics ``available`` only while this holds,
+        so a client learns that a renderer died (no GL, a crash, a kill) instead of
+        waiting on a silent topic."""
+        proc = self.proc
+        return self.error is None and proc is not None and proc.poll() is None
+
     def describe(self) -> str:
         """One line on the running renderer: its pid and how its images travel."""
         pid = self.proc.pid if self.proc is not None else 0
