@@ -30,14 +30,19 @@ def client(port: int) -> zenoh.Session:
 
 
 @contextmanager
-def rgw_sim(timeout: float = 120.0) -> Iterator[tuple[zenoh.Session, psutil.Process]]:
+def rgw_sim(
+    timeout: float = 120.0, wrap: list[str] | None = None
+) -> Iterator[tuple[zenoh.Session, psutil.Process]]:
     """Start ``rgw sim`` on a free loopback port with a temporary state directory (its
     log there too), wait until it answers ``_gateway/info``; yields a client session and
     the gateway's process. At the end the session closes and the gateway is terminated
-    (by its pid). ``proc.is_running()`` says whether it lasted."""
+    (by its pid). ``proc.is_running()`` says whether it lasted. ``wrap``: a script and
+    its arguments that run ``rgw`` with the arguments after ``--`` (``bench/memtrace.py``)
+    instead of ``-m cli.main``."""
     port = free_port()
     with tempfile.TemporaryDirectory() as state, open(Path(state) / "gateway.log", "w") as log:
-        cmd = [sys.executable, "-m", "cli.main", "sim", "--listen", locator(port)]
+        run = [*wrap, "--"] if wrap else ["-m", "cli.main"]
+        cmd = [sys.executable, *run, "sim", "--listen", locator(port)]
         gw = subprocess.Popen(
             [*cmd, "--state-dir", state],
             cwd=ROOT,

@@ -1,6 +1,6 @@
 """Soak: ``rgw sim`` under mixed load for a long time; RSS and threads per minute.
 
-    python bench/soak.py [--minutes 30] [--interval 60]
+    python bench/soak.py [--minutes 30] [--interval 60] [--memtrace FILE [--trim] [--tracemalloc N]]
 
 The gateway runs as ``rgw sim`` in its own process. This process, over loopback Zenoh,
 at once: follows joint feedback and server state, sends torso MoveJoint goals back and
@@ -8,7 +8,8 @@ forth and waits for each result, calls ``set_property`` (SpeedRatio) and
 ``_gateway/info`` twice a second, streams joint_position targets at 50 Hz, and sends
 invalid commands and requests at 100 Hz (each refused). Every ``--interval`` seconds it
 prints the gateway's RSS, threads and open files, and what the load did. Goal: flat
-after warm-up.
+after warm-up. ``--memtrace FILE`` runs the gateway under ``bench/memtrace.py``
+(tracemalloc: what Python allocation sites grow, written to FILE each interval; slower).
 """
 
 from __future__ import annotations
@@ -51,10 +52,20 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--interval", type=float, default=60.0)
+    ap.add_argument("--memtrace", type=Path, help="tracemalloc report of the gateway")
+    ap.add_argument("--warmup", type=float, default=300.0, help="--memtrace's baseline, s")
+    ap.add_argument("--trim", action="store_true", help="--memtrace: malloc_trim each line")
+    ap.add_argument("--tracemalloc", type=int, default=0, help="--memtrace: frames (slow)")
     a = ap.parse_args()
+    wrap = None
+    if a.memtrace is not None:
+        script = Path(__file__).resolve().parent / "memtrace.py"
+        wrap = [str(script), str(a.memtrace.resolve()), "--interval", str(a.interval)]
+        wrap += ["--warmup", str(a.warmup), "--tracemalloc", str(a.tracemalloc)]
+        wrap += ["--trim"] if a.trim else []
     stop = threading.Event()
     counts: Counter[str] = Counter()
-    with rgw_sim() as (s, proc):
+    with rgw_sim(wrap=wrap) as (s, proc):
         codes: Counter[str] = Counter()
 
         def on_event(sample: zenoh.Sample) -> None:

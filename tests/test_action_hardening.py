@@ -5,6 +5,7 @@ deep nesting is refused as malformed (9)."""
 
 from __future__ import annotations
 
+import gc
 import json
 import threading
 import time
@@ -30,6 +31,7 @@ from gateway.transport import (
     Node,
     PayloadError,
     ServerGoal,
+    ServiceError,
 )
 
 from .conftest import free_port, locator, wait_until
@@ -210,6 +212,51 @@ def test_finished_goals_retire_from_the_status_list(pair: tuple[Node, Node]) -> 
     assert wait_until(lambda: len(lengths) > 300, 5)
     # before the fix every publication listed every goal so far: up to 151
     assert max(lengths) < 40 and lengths[-1] <= 2, (max(lengths), lengths[-5:])
+
+
+def test_ended_goals_are_kept_as_small_records_and_capped(pair: tuple[Node, Node]) -> None:
+    # the 30-minute soak's RSS grew with every goal until 1,000 had ended: each was kept
+    # as the ServerGoal that ran it (two Events, their Conditions, locks: ~4 kB)
+    server, client = pair
+    srv = ActionServer(
+        server,
+        "/supervisor/change_system_mode",
+        S.ChangeSystemMode,
+        lambda g: S.ChangeSystemMode_Result(success=True, message=g.goal_id),
+        retain=40,
+    )
+    cli = ActionClient(client, "/supervisor/change_system_mode", S.ChangeSystemMode)
+    assert wait_until(lambda: _reachable(cli), 5)
+    goal = S.ChangeSystemMode_Goal(target_mode=S.SystemMode.of(1))
+    ids = []
+    for _ in range(100):
+        g = cli.send_goal(goal)
+        assert g.result(timeout=10).status == S.STATUS_SUCCEEDED
+        ids.append(g.goal_id)
+
+    def handles() -> int:
+        gc.collect()
+        return sum(isinstance(o, ServerGoal) and o._server is srv for o in gc.get_objects())
+
+    assert wait_until(lambda: handles() == 0, 5), handles()  # before the fix: 40
+    assert srv.goals() == []
+
+    def result(gid: str) -> S.GetResultResponse:
+        req = S.GetResultRequest(goal_id=gid)
+        return client.query(cli.key("get_result"), S.GetResultResponse, req)
+
+    # the last 40 still answer get_result, cancel and a reused goal_id as ended goals
+    late = result(ids[-40])
+    assert late.status == S.STATUS_SUCCEEDED and late.result["message"] == ids[-40]
+    cancel = client.query(
+        cli.key("cancel_goal"), S.CancelGoalResponse, S.CancelGoalRequest(goal_id=ids[-1])
+    )
+    assert cancel.return_code == S.CANCEL_TERMINATED
+    with pytest.raises(GoalRejected, match="already in use"):
+        cli.send_goal(goal, goal_id=ids[-1])
+    with pytest.raises(ServiceError, match="no goal") as e:  # older ones are forgotten
+        result(ids[-41])
+    assert e.value.code == "unknown_goal"
 
 
 def _reachable(cli: ActionClient) -> bool:

@@ -8,6 +8,9 @@ is refused with the reason), so the pool never grows past that: no thread per go
 ``get_result`` is answered when the goal ends: the query is held, not polled. The
 status list carries the goals in flight and those that ended in the last ``linger_s``
 seconds (results stay for ``get_result`` much longer), so it does not grow with history.
+An ended goal is kept as a small record (its status, result and stamp), not as the
+:class:`ServerGoal` that ran it with its events and locks: the soak's 1,000 retained
+goals held 4 MB that way (issue 9).
 
 A goal is refused before ``accept`` is called for anything the server can tell by
 itself (a malformed request, a goal_id in use, the cap): ``accept`` may take the goal's
@@ -32,7 +35,7 @@ import uuid
 from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import Any, NamedTuple
 
 import msgspec
 import zenoh
@@ -76,6 +79,15 @@ Clock = Callable[[], Time]
 LINGER_MAX = 8
 
 
+class Ended(NamedTuple):
+    """What is kept of a goal that ended, for ``get_result`` and the status list."""
+
+    at: float  # time.monotonic() when it ended
+    status: int
+    result: msgspec.Struct
+    stamp: Time
+
+
 class ActionServer:
     """Serve one action on ``node``.
 
@@ -114,8 +126,8 @@ class ActionServer:
         self._clock = clock
         self._retain_s = retain_s
         self._retain = retain
-        self._goals: OrderedDict[str, ServerGoal] = OrderedDict()
-        self._ended_at: dict[str, float] = {}
+        self._goals: dict[str, ServerGoal] = {}  # in flight
+        self._ended: OrderedDict[str, Ended] = OrderedDict()  # oldest first
         self._lock = threading.RLock()
         self._max_active = max_active
         self._linger_s = linger_s
@@ -174,7 +186,7 @@ class ActionServer:
             return refuse(e.message, e.code)
         goal_id = req.goal_id or uuid.uuid4().hex
         with self._lock:  # what the server can tell by itself comes before accept
-            if goal_id in self._goals or goal_id in self._pending:
+            if goal_id in self._goals or goal_id in self._ended or goal_id in self._pending:
                 self.node.reply(
                     query,
                     SendGoalResponse(
@@ -262,10 +274,10 @@ class ActionServer:
         with self._lock:
             if req.goal_id:
                 h = self._goals.get(req.goal_id)
-                if h is None:
+                if h is None and req.goal_id not in self._ended:
                     self.node.reply(query, CancelGoalResponse(return_code=CANCEL_UNKNOWN_GOAL), fmt)
                     return
-                if not h.is_active:
+                if h is None or not h.is_active:
                     self.node.reply(query, CancelGoalResponse(return_code=CANCEL_TERMINATED), fmt)
                     return
                 targets = [h]
@@ -290,7 +302,10 @@ class ActionServer:
             return
         with self._lock:
             h = self._goals.get(req.goal_id)
-            if h is None:
+            ended = self._ended.get(req.goal_id)
+            if ended is not None:
+                status, result = ended.status, ended.result
+            elif h is None:
                 self.node.reply_err(
                     query,
                     "unknown_goal",
@@ -299,11 +314,13 @@ class ActionServer:
                     fmt,
                 )
                 return
-            with h._lock:
-                if h.is_active:
-                    h._waiters.append((query, fmt))  # answered by _finish
-                    return
-        self.node.reply(query, GetResultResponse(status=h.status, result=h.result), fmt)
+            else:
+                with h._lock:
+                    if h.is_active:
+                        h._waiters.append((query, fmt))  # answered by _finish
+                        return
+                    status, result = h.status, h.result  # ending right now
+        self.node.reply(query, GetResultResponse(status=status, result=result), fmt)
 
     # --- goal life --------------------------------------------------------------------
 
@@ -337,8 +354,10 @@ class ActionServer:
                 return
             h.status, h.result = status, result
             waiters, h._waiters = h._waiters, []
-        with self._lock:
-            self._ended_at[h.goal_id] = time.monotonic()
+        with self._lock:  # from here on only this record is kept of it
+            self._ended[h.goal_id] = Ended(time.monotonic(), status, result, h.stamp)
+            self._goals.pop(h.goal_id, None)
+            self._prune()
         h._done.set()
         log.info("%s: goal %s %s", self.name, h.goal_id, STATUS_NAMES[status])
         for query, fmt in waiters:
@@ -350,30 +369,29 @@ class ActionServer:
 
     def _prune(self) -> None:
         now = time.monotonic()
-        ended = [g for g, t in self._ended_at.items() if now - t > self._retain_s]
-        while len(self._ended_at) - len(ended) > self._retain:
-            oldest = min(
-                (g for g in self._ended_at if g not in ended), key=self._ended_at.__getitem__
-            )
-            ended.append(oldest)
-        for g in ended:
-            self._ended_at.pop(g, None)
-            self._goals.pop(g, None)
+        while self._ended:
+            oldest = next(iter(self._ended.values()))
+            if len(self._ended) <= self._retain and now - oldest.at <= self._retain_s:
+                break
+            self._ended.popitem(last=False)
 
     def _publish_status(self) -> None:
         with self._lock:
             if self._closed:
                 return
             now = time.monotonic()
-            ended = sorted((t, g) for g, t in self._ended_at.items() if now - t <= self._linger_s)[
-                -LINGER_MAX:
-            ]
-            recent = {g for _, g in ended}
-            lst = [  # in flight, or among the last few to end: finished goals retire
+            recent: list[GoalStatus] = []  # among the last few to end: the others retire
+            for g in reversed(self._ended):
+                e = self._ended[g]
+                if len(recent) == LINGER_MAX or now - e.at > self._linger_s:
+                    break
+                recent.append(GoalStatus(goal_id=g, stamp=e.stamp, status=e.status))
+            lst = [  # in flight, then the recent ones in the order they were accepted
                 GoalStatus(goal_id=h.goal_id, stamp=h.stamp, status=h.status)
                 for h in self._goals.values()
-                if h.is_active or h.goal_id in recent
+                if h.is_active
             ]
+            lst += sorted(recent, key=lambda st: (st.stamp.sec, st.stamp.nanosec))
         fmt = self.node.output_format
         self._put(self._status_pub, CODEC.encode(GoalStatusArray(status_list=lst), fmt), fmt)
 
@@ -385,6 +403,7 @@ class ActionServer:
         self._pool.shutdown(wait=False)
 
     def goals(self) -> list[ServerGoal]:
+        """The goals in flight (those that ended are kept only as records)."""
         with self._lock:
             return list(self._goals.values())
 
