@@ -23,7 +23,10 @@ LIMITS = limits_from_description()
 
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SimBackend, Robot]]:
-    yield from sim_gateway(tmp_path_factory.mktemp("sim"), speed=0)
+    # The streaming watchdog counts the robot's time, which runs several times faster
+    # than the wall clock here: 1 s of it (not the default 0.2) leaves a loaded machine
+    # time to deliver a stream's next frame after the goal's reply.
+    yield from sim_gateway(tmp_path_factory.mktemp("sim"), speed=0, stream_watchdog=1.0)
 
 
 @pytest.fixture
