@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from skimage.graph import MCP_Geometric
 
-from backends.navstack.costmap import Costmap
+from backends.navstack.costmap import ARMS_BOX, Costmap, CostmapParams
 from backends.navstack.map_store import FREE, OCCUPIED, GridMap
 from backends.navstack.planner import GlobalPlanner, PlanError, path_length
 from backends.navstack.scan import Scan
@@ -27,7 +27,7 @@ from backends.sim.reference_map import reference_map, scene_model
 from gateway.client import GoalFailed, Robot, connect, connect_async
 from gateway.server import Gateway
 from gateway.transport.keys import key_of
-from schemas import Event, NavigationStatus, Path, PoseStamped
+from schemas import JOINT_NAMES, Event, NavigationStatus, Path, PoseStamped
 from schemas.protocol import SimReply
 
 from .conftest import free_port, locator
@@ -161,7 +161,8 @@ def still(w: Watch) -> bool:
 def shortest_path(
     start: tuple[float, float], goal: tuple[float, float], box: tuple[float, float]
 ) -> float:
-    """The shortest path of the base's centre that keeps its half width (0.25 m) from
+    """The shortest path of the base's centre that keeps the robot's half width (the
+    arms', 0.40 m: ``ARMS_BOX``) from
     every wall of the reference map and from the box (0.2 m half size) at ``box``: a
     geodesic on the 8-connected grid (which runs up to 8 % long, so the bound is the
     stricter for it)."""
@@ -170,7 +171,7 @@ def shortest_path(
     cy = np.floor((np.array([box[1] - 0.2, box[1] + 0.2]) - g.origin[1]) / g.resolution)
     g.cells[int(cy[0]) : int(cy[1]) + 1, int(cx[0]) : int(cx[1]) + 1] = OCCUPIED
     cm = Costmap(g)
-    free = cm.field.dist >= 0.25
+    free = cm.field.dist >= ARMS_BOX[2]
     costs = np.where(free, 1.0, np.inf)
     s, e = cm.cell(*start), cm.cell(*goal)
     assert s is not None and e is not None
@@ -186,7 +187,7 @@ def test_planner_refuses_what_it_cannot_reach() -> None:
     cells[20:41, 70] = OCCUPIED
     cells[20, 50:71] = OCCUPIED
     cells[40, 50:71] = OCCUPIED
-    cm = Costmap(GridMap(cells, 0.05))
+    cm = Costmap(GridMap(cells, 0.05), CostmapParams(robot_radius=0.33))  # a narrow robot
     pl = GlobalPlanner()
     with pytest.raises(PlanError, match="enclosed"):
         pl.plan(cm, (1.0, 1.0), (3.0, 1.5))
@@ -403,3 +404,50 @@ def test_the_obstacle_layer_marks_and_clears() -> None:
     for _ in range(3):
         cm.integrate(near, scan(6.0 - 4.31))
     assert not cm.obstacles.any(), "the wall was thickened by its own returns"
+
+
+def test_the_outline_is_the_robots_and_the_doorway_path_clears_the_arms() -> None:
+    """Issue 12: the arms and hands stick out beyond the base (a hand hit the doorway's
+    frame, a protective stop). Every collision geom of the robot at home (MuJoCo's
+    bounding boxes, in the base's frame) lies inside the costmap's outline, which the
+    controller's arc check uses; the lethal band keeps the centre within 0.07 m of the
+    doorway's middle, and the path from beyond the doorway to the dock's corner keeps the
+    arms' half width from the walls."""
+    import mujoco
+
+    from backends.navstack.costmap import BASE_HALF
+    from gateway.robot import HOME, mjcf
+
+    model = mujoco.MjModel.from_xml_string(mjcf(floating=True))
+    data = mujoco.MjData(model)
+    for n in JOINT_NAMES:
+        data.qpos[model.jnt_qposadr[model.joint(n).id]] = HOME[n]
+    mujoco.mj_forward(model, data)
+    base = model.body("base").id
+    rot, org = data.xmat[base].reshape(3, 3), data.xpos[base]
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    pts = []
+    for g in range(model.ngeom):
+        if model.geom_group[g] == 1 and (model.geom_contype[g] or model.geom_conaffinity[g]):
+            c, h = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+            corners = c + signs * h
+            world_pts = data.geom_xpos[g] + corners @ data.geom_xmat[g].reshape(3, 3).T
+            pts.append((world_pts - org) @ rot)
+    xy = np.concatenate(pts)[:, :2]
+    tol = 0.02  # the tyres reach 1 cm beyond the chassis' box; driving, the check pads 3 cm
+    in_base = (np.abs(xy[:, 0]) <= BASE_HALF[0] + tol) & (np.abs(xy[:, 1]) <= BASE_HALF[1] + tol)
+    in_arms = (
+        (xy[:, 0] >= ARMS_BOX[0] - tol)
+        & (xy[:, 0] <= ARMS_BOX[1] + tol)
+        & (np.abs(xy[:, 1]) <= ARMS_BOX[2] + tol)
+    )
+    assert (in_base | in_arms).all(), xy[~(in_base | in_arms)][:5]
+    assert not in_base.all(), "the arms reach beyond the base (else this test tests nothing)"
+    # in the doorway (x = 3, y in [-0.5, 0.5]): through it the robot fits; turned along
+    # the wall the base would still fit, but the hands would be in the frame
+    cm = Costmap(reference_map(scene_model("room")))
+    poses = np.array([[3.0, 0.0, 0.0], [3.0, 0.0, math.pi], [3.0, 0.0, -math.pi / 2]])
+    assert cm.footprint_clear(poses).tolist() == [True, True, False]
+    assert cm.lethal[cm.cell(3.0, 0.0)] == 0 and cm.lethal[cm.cell(3.0, 0.1)] == 1
+    path = GlobalPlanner().plan(cm, (4.0, 1.5), (-1.65, -2.06))
+    assert (cm.clearance(path) >= ARMS_BOX[2]).all(), float(cm.clearance(path).min())

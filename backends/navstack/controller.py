@@ -12,7 +12,8 @@ carrot is more than ``rotate_to_heading_min_angle`` off the heading, the base tu
 place first; at the goal's position it turns in place to the goal's yaw. Commands are
 ramped to ``max_linear_accel`` / ``max_angular_accel`` so the torso never shakes.
 
-Before a command goes out its arc is checked: the base's outline along the arc it
+Before a command goes out its arc is checked: the base's outline (turning on the spot,
+the robot's, arms and hands included: :data:`~.costmap.ARMS_BOX`) along the arc it
 would drive for ``max_allowed_time_to_collision`` (or its braking distance, whichever is
 longer) must be clear on the costmap, or :meth:`Controller.step` says ``blocked`` and
 stops (the navigator then replans or recovers).
@@ -190,4 +191,7 @@ class Controller:
         th = pose[2] + w * dt * np.arange(1, n + 1, dtype=np.float64)
         xs = pose[0] + np.cumsum(v * dt * np.cos(th))
         ys = pose[1] + np.cumsum(v * dt * np.sin(th))
+        # the whole outline, arms included (WIP, issue 12): with the base's box alone a
+        # hand hit the doorway's frame on a diagonal way in; with the arms this blocks
+        # that way (the planner must bring the path into the doorway straight)
         return bool(cm.footprint_clear(np.stack([xs, ys, th], 1)).all())

@@ -35,15 +35,21 @@ from .se2 import Pose2, transform
 
 #: the base's outline, half length and half width (m): the box of the chassis
 BASE_HALF: Final = (0.30, 0.25)
+#: the arms and hands at home, above the base (MuJoCo's bounding boxes of their geoms in
+#: the base's frame): x from, x to, half width (m). They stick out beyond the chassis
+#: (the hands 0.24 m ahead of it, the elbows 0.15 m to each side), so the robot's outline
+#: is the union of both boxes: a base outline alone let a hand hit the doorway's frame.
+ARMS_BOX: Final = (-0.10, 0.54, 0.40)
 
 
 @dataclass(frozen=True)
 class CostmapParams:
     """Nav2's names where one exists (docs/navigation.md)."""
 
-    #: the lethal radius around an obstacle, for the base's centre (m): its half width
-    #: and a margin (the base turns to the path before it drives)
-    robot_radius: float = 0.33
+    #: the lethal radius around an obstacle, for the base's centre (m): the robot's half
+    #: width (the arms', ARMS_BOX) and a margin (the base turns to the path before it
+    #: drives); in the 1 m doorway the centre then keeps within 0.07 m of its middle
+    robot_radius: float = 0.43
     inflation_radius: float = 0.8
     cost_scaling_factor: float = 5.0
     #: lidar returns beyond this mark nothing; their beams clear up to it (m)
@@ -154,11 +160,12 @@ class Costmap:
         out = (u < 0.5) | (v < 0.5) | (u >= w - 1.5) | (v >= h - 1.5)
         return np.where(out, -1.0, d)
 
-    def footprint_clear(self, poses: F64, padding: float = 0.03) -> NDArray[np.bool_]:
-        """For poses (N, 3): whether the base's outline (its box, ``padding`` bigger)
-        is clear of every obstacle."""
-        hx, hy = BASE_HALF[0] + padding, BASE_HALF[1] + padding
-        outline = _outline(hx, hy, self.resolution)
+    def footprint_clear(
+        self, poses: F64, padding: float = 0.03, arms: bool = True
+    ) -> NDArray[np.bool_]:
+        """For poses (N, 3): whether the robot's outline (the base's box and, with
+        ``arms``, the arms', each ``padding`` bigger) is clear of every obstacle."""
+        outline = footprint(padding, self.resolution, arms)
         c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
         x = poses[:, 0:1] + c[:, None] * outline[None, :, 0] - s[:, None] * outline[None, :, 1]
         y = poses[:, 1:2] + s[:, None] * outline[None, :, 0] + c[:, None] * outline[None, :, 1]
@@ -168,18 +175,34 @@ class Costmap:
 
     def base_points(self, pose: Pose2, padding: float = 0.03) -> F64:
         """The outline's points in ``map`` at ``pose`` (for tests and drawings)."""
-        hx, hy = BASE_HALF[0] + padding, BASE_HALF[1] + padding
-        return transform(pose, _outline(hx, hy, self.resolution))
+        return transform(pose, footprint(padding, self.resolution))
 
 
-def _outline(hx: float, hy: float, step: float) -> F64:
-    nx, ny = max(2, math.ceil(2 * hx / step) + 1), max(2, math.ceil(2 * hy / step) + 1)
-    xs, ys = np.linspace(-hx, hx, nx), np.linspace(-hy, hy, ny)
+def footprint(padding: float, step: float, arms: bool = True) -> F64:
+    """Points (N, 2) in the base's frame, at most ``step`` apart, on the outlines of the
+    base's box and (with ``arms``) the arms' (:data:`BASE_HALF`, :data:`ARMS_BOX`), each
+    ``padding`` bigger: the robot's outline at home (the points inside the other box do
+    no harm)."""
+    hx, hy = BASE_HALF[0] + padding, BASE_HALF[1] + padding
+    if not arms:
+        return _outline(-hx, hx, hy, step)
+    x0, x1, ay = ARMS_BOX
+    return np.concatenate(
+        [
+            _outline(-hx, hx, hy, step),
+            _outline(x0 - padding, x1 + padding, ay + padding, step),
+        ]
+    )
+
+
+def _outline(x0: float, x1: float, hy: float, step: float) -> F64:
+    nx, ny = max(2, math.ceil((x1 - x0) / step) + 1), max(2, math.ceil(2 * hy / step) + 1)
+    xs, ys = np.linspace(x0, x1, nx), np.linspace(-hy, hy, ny)
     return np.concatenate(
         [
             np.stack([xs, np.full(nx, hy)], 1),
             np.stack([xs, np.full(nx, -hy)], 1),
-            np.stack([np.full(ny, hx), ys], 1),
-            np.stack([np.full(ny, -hx), ys], 1),
+            np.stack([np.full(ny, x1), ys], 1),
+            np.stack([np.full(ny, x0), ys], 1),
         ]
     )
