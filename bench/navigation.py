@@ -122,6 +122,23 @@ def planner(repeats: int) -> None:
         f"{ms(times, 'plans')}; costmap build {build * 1e3:.1f} ms",
         flush=True,
     )
+    # a box on the straight way to the doorway (as in tests/test_nav_goals.py): the
+    # grid's path enters the doorway at an angle the outline does not fit, so the
+    # heading lattice plans (its graph rebuilt each time, as after a costmap change)
+    from backends.navstack.map_store import OCCUPIED
+
+    cx = np.floor((np.array([1.4, 1.8]) - grid.origin[0]) / grid.resolution).astype(int)
+    cy = np.floor((np.array([-0.2, 0.2]) - grid.origin[1]) / grid.resolution).astype(int)
+    grid.cells[cy[0] : cy[1] + 1, cx[0] : cx[1] + 1] = OCCUPIED
+    cm = Costmap(grid)
+    times = []
+    for _ in range(repeats):
+        cm.version += 1  # a new costmap version: the lattice is rebuilt
+        t0 = time.perf_counter()
+        pl.plan(cm, (0.1, 0.0), (3.8, -0.25), 0.0)
+        times.append(time.perf_counter() - t0)
+        assert pl.last_search == "lattice"
+    print(f"- the same around a box into the doorway (heading lattice): {ms(times, 'plans')}")
 
 
 def main() -> None:

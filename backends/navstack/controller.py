@@ -12,11 +12,20 @@ carrot is more than ``rotate_to_heading_min_angle`` off the heading, the base tu
 place first; at the goal's position it turns in place to the goal's yaw. Commands are
 ramped to ``max_linear_accel`` / ``max_angular_accel`` so the torso never shakes.
 
-Before a command goes out its arc is checked: the base's outline (turning on the spot,
-the robot's, arms and hands included: :data:`~.costmap.ARMS_BOX`) along the arc it
-would drive for ``max_allowed_time_to_collision`` (or its braking distance, whichever is
-longer) must be clear on the costmap, or :meth:`Controller.step` says ``blocked`` and
-stops (the navigator then replans or recovers).
+**Corners**: the planner's path is straight segments, with corners where it checked
+that the robot's outline clears a turn on the spot (:mod:`.planner`); cutting a corner
+on an arc is what put a hand into the doorway's frame. So a corner turning more than
+``corner_min_angle`` is a stop: the carrot never passes it, the base slows down on the
+approach as it does for the goal, and within ``corner_tolerance`` of it turns on the
+spot until the carrot on the next segment is within ``align_tolerance`` of its heading,
+then drives on.
+
+Before a command goes out its arc is checked: the robot's outline (the base's box and
+the arms' and hands', :data:`~.costmap.ARMS_BOX`), along the arc it would drive for
+``max_allowed_time_to_collision`` (or its braking distance, whichever is longer), or
+over the rest of a turn on the spot (at most 0.5 rad), must be clear on the costmap,
+or :meth:`Controller.step` says ``blocked`` and stops (the navigator then replans or
+recovers).
 """
 
 from __future__ import annotations
@@ -55,6 +64,11 @@ class ControllerParams:
     max_allowed_time_to_collision: float = 1.0
     xy_goal_tolerance: float = 0.04
     yaw_goal_tolerance: float = 0.04
+    corner_min_angle: float = 0.15
+    corner_tolerance: float = 0.05
+    align_tolerance: float = 0.08
+    #: the outline's margin for the arc check while driving (m; turns: none)
+    footprint_padding: float = 0.02
 
     def __post_init__(self) -> None:
         for name in ("desired_linear_vel", "lookahead_time", "min_lookahead_dist"):
@@ -74,11 +88,21 @@ class Controller:
         self.cmd = (0.0, 0.0)
         self._near = 0
         self._final_turn = False
+        self._corners: list[int] = []
+        self._align = False
 
     def set_path(self, path: F64, goal_yaw: float) -> None:
         self.path = np.asarray(path, np.float64)
         self.goal_yaw = goal_yaw
         self._near = 0
+        self._align = True
+        d = np.diff(self.path, axis=0)
+        if len(d) > 1:
+            h = np.arctan2(d[:, 1], d[:, 0])
+            turn = np.abs(np.angle(np.exp(1j * np.diff(h))))
+            self._corners = (np.flatnonzero(turn > self.params.corner_min_angle) + 1).tolist()
+        else:
+            self._corners = []
 
     def reset(self) -> None:
         self.cmd = (0.0, 0.0)
@@ -105,27 +129,42 @@ class Controller:
                 self.cmd = self._ramp(0.0, 0.0, dt)
                 done = abs(self.cmd[0]) < 1e-3 and abs(self.cmd[1]) < 1e-3
                 return self.cmd, "arrived" if done else "rotating"
-            return self._turn(err, dt, cm, pose), "rotating"
-        # the carrot
+            return self._turn(err, dt, cm, pose)
+        # the end of the segment: the next corner, or the goal
+        end_i = self._corners[0] if self._corners else len(self.path) - 1
         d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
+        if self._corners and (d[end_i] < pr.corner_tolerance or self._near >= end_i):
+            self._corners.pop(0)  # the corner is reached: turn to the next segment
+            self._align = True
+            self._near = end_i
+            end_i = self._corners[0] if self._corners else len(self.path) - 1
+        end = self.path[end_i]
+        dist_end = float(d[end_i])
+        # the carrot, never beyond the segment's end
         lo = self._near
-        window = d[lo : lo + 40]
+        window = d[lo : min(lo + 40, end_i + 1)]
         self._near = lo + int(np.argmin(window))
         v_now = abs(self.cmd[0])
         look = float(
             np.clip(pr.lookahead_time * v_now, pr.min_lookahead_dist, pr.max_lookahead_dist)
         )
-        ahead = np.flatnonzero(d[self._near :] >= look)
-        carrot = self.path[self._near + ahead[0]] if len(ahead) else goal
+        ahead = np.flatnonzero(d[self._near : end_i + 1] >= look)
+        carrot = self.path[self._near + ahead[0]] if len(ahead) else end
         c, s = math.cos(yaw), math.sin(yaw)
         dx, dy = carrot[0] - x, carrot[1] - y
         lx, ly = c * dx + s * dy, -s * dx + c * dy
         angle = math.atan2(ly, lx)
-        if abs(angle) > pr.rotate_to_heading_min_angle and dist_goal > 2 * pr.xy_goal_tolerance:
+        if self._align and (
+            abs(angle) < pr.align_tolerance or dist_goal < 2 * pr.xy_goal_tolerance
+        ):
+            self._align = False
+        turn_first = abs(angle) > pr.rotate_to_heading_min_angle or self._align
+        if turn_first and dist_goal > 2 * pr.xy_goal_tolerance:
             if abs(self.cmd[0]) > 0.02:  # brake before turning on the spot
                 self.cmd = self._ramp(0.0, self.cmd[1], dt)
                 return self.cmd, "rotating"
-            return self._turn(angle, dt, cm, pose), "rotating"
+            self._align = True
+            return self._turn(angle, dt, cm, pose)
         l2 = max(lx * lx + ly * ly, 1e-6)
         k = 2.0 * ly / l2
         v = pr.desired_linear_vel
@@ -135,15 +174,15 @@ class Controller:
         if clear < pr.cost_scaling_dist:
             v *= max(clear / pr.cost_scaling_dist, 0.5)
         v = max(v, pr.min_linear_vel)
-        if dist_goal < pr.approach_velocity_scaling_dist:
+        if dist_end < pr.approach_velocity_scaling_dist:  # the goal's, or a corner's
             v = min(
                 v,
                 max(
-                    v * dist_goal / pr.approach_velocity_scaling_dist,
+                    v * dist_end / pr.approach_velocity_scaling_dist,
                     pr.min_approach_linear_velocity,
                 ),
             )
-        if lx < 0:  # the goal is just behind (an overshoot): back onto it
+        if lx < 0:  # the segment's end is just behind (an overshoot): back onto it
             v = -min(v, pr.min_approach_linear_velocity)
         w = float(np.clip(v * k, -pr.max_angular_vel, pr.max_angular_vel))
         if abs(v * k) > pr.max_angular_vel:
@@ -155,7 +194,11 @@ class Controller:
         self.cmd = cmd
         return cmd, "driving"
 
-    def _turn(self, err: float, dt: float, cm: Costmap, pose: Pose2) -> tuple[float, float]:
+    def _turn(
+        self, err: float, dt: float, cm: Costmap, pose: Pose2
+    ) -> tuple[tuple[float, float], Outcome]:
+        """Turn on the spot by ``err`` rad: ``rotating``, or ``blocked`` (and stop) where
+        the outline's sweep over the rest of the turn is not clear."""
         pr = self.params
         # slow down towards the heading: w^2 <= 2 a |err|
         w_max = min(
@@ -163,8 +206,11 @@ class Controller:
         )
         w = math.copysign(max(w_max, 0.05), err)
         cmd = self._ramp(0.0, w, dt)
-        self.cmd = cmd if self._arc_clear(pose, cmd, cm) else self._ramp(0.0, 0.0, dt, True)
-        return self.cmd
+        if self._arc_clear(pose, cmd, cm, abs(err)):
+            self.cmd = cmd
+            return cmd, "rotating"
+        self.cmd = self._ramp(0.0, 0.0, dt, True)
+        return self.cmd, "blocked"
 
     def _ramp(self, v: float, w: float, dt: float, brake: bool = False) -> tuple[float, float]:
         pr = self.params
@@ -173,16 +219,20 @@ class Controller:
         v0, w0 = self.cmd
         return (v0 + float(np.clip(v - v0, -dv, dv)), w0 + float(np.clip(w - w0, -dw, dw)))
 
-    def _arc_clear(self, pose: Pose2, cmd: tuple[float, float], cm: Costmap) -> bool:
+    def _arc_clear(
+        self, pose: Pose2, cmd: tuple[float, float], cm: Costmap, turn: float = 0.5
+    ) -> bool:
         """Whether the outline stays clear along the arc ``cmd`` drives (integrated in
-        steps of half a cell), or for a turn on the spot over the next 0.5 rad."""
+        steps of half a cell), or for a turn on the spot over the next ``turn`` rad
+        (at most 0.5)."""
         v, w = cmd
         pr = self.params
         if abs(v) < 1e-3:
             if abs(w) < 1e-3:
                 return True
-            th = pose[2] + math.copysign(1.0, w) * np.linspace(0.05, 0.5, 10, dtype=np.float64)
-            poses = np.stack([np.full(10, pose[0]), np.full(10, pose[1]), th], 1)
+            span = min(0.5, turn + 0.02)
+            th = pose[2] + math.copysign(1.0, w) * np.linspace(0.0, span, 11, dtype=np.float64)
+            poses = np.stack([np.full(11, pose[0]), np.full(11, pose[1]), th], 1)
             return bool(cm.footprint_clear(poses, padding=0.0).all())
         brake = v * v / (2 * pr.max_linear_accel)
         length = max(abs(v) * pr.max_allowed_time_to_collision, brake + 0.05)
@@ -191,7 +241,7 @@ class Controller:
         th = pose[2] + w * dt * np.arange(1, n + 1, dtype=np.float64)
         xs = pose[0] + np.cumsum(v * dt * np.cos(th))
         ys = pose[1] + np.cumsum(v * dt * np.sin(th))
-        # the whole outline, arms included (WIP, issue 12): with the base's box alone a
-        # hand hit the doorway's frame on a diagonal way in; with the arms this blocks
-        # that way (the planner must bring the path into the doorway straight)
-        return bool(cm.footprint_clear(np.stack([xs, ys, th], 1)).all())
+        # the whole outline, arms included: with the base's box alone a hand hit the
+        # doorway's frame (issue 12)
+        poses = np.stack([xs, ys, th], 1)
+        return bool(cm.footprint_clear(poses, pr.footprint_padding).all())

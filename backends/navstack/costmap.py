@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Final
 
 import numpy as np
@@ -166,18 +167,27 @@ class Costmap:
         """For poses (N, 3): whether the robot's outline (the base's box and, with
         ``arms``, the arms', each ``padding`` bigger) is clear of every obstacle."""
         outline = footprint(padding, self.resolution, arms)
-        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-        x = poses[:, 0:1] + c[:, None] * outline[None, :, 0] - s[:, None] * outline[None, :, 1]
-        y = poses[:, 1:2] + s[:, None] * outline[None, :, 0] + c[:, None] * outline[None, :, 1]
-        d = self.clearance(np.stack([x.ravel(), y.ravel()], 1)).reshape(x.shape)
-        ok = np.asarray((d > 0.0).all(axis=1), np.bool_)
-        return ok
+        # the centre's clearance decides most poses at once: beyond the outline's
+        # farthest point every heading is clear; within the base's half width an
+        # obstacle is inside the outline (which the outline's points could miss)
+        d0 = self.clearance(poses[:, :2])
+        ok = d0 >= float(np.hypot(outline[:, 0], outline[:, 1]).max())
+        check = np.flatnonzero(~ok & (d0 >= BASE_HALF[1] + padding))
+        if len(check):
+            p = poses[check]
+            c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+            x = p[:, 0:1] + c[:, None] * outline[None, :, 0] - s[:, None] * outline[None, :, 1]
+            y = p[:, 1:2] + s[:, None] * outline[None, :, 0] + c[:, None] * outline[None, :, 1]
+            d = self.clearance(np.stack([x.ravel(), y.ravel()], 1)).reshape(x.shape)
+            ok[check] = (d > 0.0).all(axis=1)
+        return np.asarray(ok, np.bool_)
 
     def base_points(self, pose: Pose2, padding: float = 0.03) -> F64:
         """The outline's points in ``map`` at ``pose`` (for tests and drawings)."""
         return transform(pose, footprint(padding, self.resolution))
 
 
+@lru_cache(maxsize=16)
 def footprint(padding: float, step: float, arms: bool = True) -> F64:
     """Points (N, 2) in the base's frame, at most ``step`` apart, on the outlines of the
     base's box and (with ``arms``) the arms' (:data:`BASE_HALF`, :data:`ARMS_BOX`), each
@@ -185,14 +195,18 @@ def footprint(padding: float, step: float, arms: bool = True) -> F64:
     no harm)."""
     hx, hy = BASE_HALF[0] + padding, BASE_HALF[1] + padding
     if not arms:
-        return _outline(-hx, hx, hy, step)
+        base = _outline(-hx, hx, hy, step)
+        base.flags.writeable = False  # shared: cached
+        return base
     x0, x1, ay = ARMS_BOX
-    return np.concatenate(
+    out = np.concatenate(
         [
             _outline(-hx, hx, hy, step),
             _outline(x0 - padding, x1 + padding, ay + padding, step),
         ]
     )
+    out.flags.writeable = False  # shared: cached
+    return out
 
 
 def _outline(x0: float, x1: float, hy: float, step: float) -> F64:

@@ -70,7 +70,7 @@ class NavTask:
 
     def plan(self, pose: Pose2, t: float = 0.0) -> F64:
         """The first plan (raises :class:`PlanError`); the task then drives."""
-        self._set_path(self.planner.plan(self.cm, pose[:2], self.goal[:2]))
+        self._set_path(self.planner.plan(self.cm, pose[:2], self.goal[:2], pose[2]))
         self.state = "driving"
         self._progress = (t, self.ctl.remaining(pose))
         return self.path
@@ -94,7 +94,7 @@ class NavTask:
 
     def _replan(self, pose: Pose2) -> F64 | None:
         try:
-            path = self.planner.plan(self.cm, pose[:2], self.goal[:2])
+            path = self.planner.plan(self.cm, pose[:2], self.goal[:2], pose[2])
         except PlanError as e:
             self.reason = str(e)
             return None

@@ -1,16 +1,29 @@
-"""The global planner: the cheapest path on the costmap, then shortened and densified.
+"""The global planner: the cheapest path on the costmap that the robot's outline fits.
 
-Like Nav2's NavFn and Smac 2D, it searches the 8-connected grid for the path of least
-``sum length * (1 + cost_weight * cost)`` (scikit-image's
+Like Nav2's NavFn and Smac 2D, it first searches the 8-connected grid for the path of
+least ``sum length * (1 + cost_weight * cost)`` (scikit-image's
 :class:`skimage.graph.MCP_Geometric`, Dijkstra's algorithm with diagonal steps weighted
-by sqrt 2), lethal cells being impassable, so the path keeps to the middle of free space
-as the inflation asks. The grid path is then **shortened** (a string pull: from each
-kept point, the farthest later point reachable by a straight segment whose worst cost is
-no worse than the worst cost of the path it replaces, so the shortcut never passes
-closer to an obstacle than the plan did) and **densified** to ``spacing`` metres.
+by sqrt 2), lethal cells (a disc of the robot's half width around the centre) being
+impassable, so the path keeps to the middle of free space as the inflation asks. The
+grid path is then **shortened** (a string pull: from each kept point, the farthest
+later point reachable by a straight segment whose worst cost is no worse than the worst
+cost of the path it replaces, so the shortcut never passes closer to an obstacle than
+the plan did) with the robot's **outline** checked: the base drives facing along each
+segment and turns on the spot at its corners (:mod:`.controller`), so a segment is kept
+only if the outline at the segment's heading is clear all along it, and the turns at
+both of its ends (every heading between, in ``turn_step`` rad steps) are clear too.
 
-A goal outside the map, on a lethal cell (inside or too close to an obstacle) or in a
-region the start cannot reach fails with :class:`PlanError`, whose message says which.
+A disc is not the robot: a path that enters a narrow passage (the 1 m doorway, the
+robot being 0.80 m wide and 0.84 m long) at an angle, or turns just in front of it,
+fits the disc but not the outline, and no shortening mends that. When the grid path
+cannot be shortened into segments and turns that all fit, the planner searches again
+on the :class:`~.heading_lattice.HeadingLattice` (heading, row, col), whose moves and
+turns fit the outline by construction (as Nav2's Smac planners check the footprint at
+each heading), and shortens that path the same way.
+
+The result is densified to ``spacing`` metres (the corners kept). A goal outside the
+map, on a lethal cell (inside or too close to an obstacle) or in a region the start
+cannot reach fails with :class:`PlanError`, whose message says which.
 """
 
 from __future__ import annotations
@@ -24,6 +37,8 @@ from skimage.graph import MCP_Geometric
 
 from .costmap import Costmap
 from .distance_field import F64
+from .heading_lattice import HeadingLattice
+from .se2 import wrap
 
 
 class PlanError(Exception):
@@ -39,6 +54,12 @@ class PlannerParams:
     #: a start on a lethal cell (the base near an obstacle) plans from the nearest free
     #: cell within this distance (m)
     start_escape: float = 0.4
+    #: the outline's margin for the segments and turns the plan keeps (m)
+    padding: float = 0.03
+    #: the heading step of a turn's check (rad)
+    turn_step: float = 0.05
+    #: what a turn on the spot of 45 degrees costs on the heading lattice (m of path)
+    turn_cost: float = 0.1
 
     def __post_init__(self) -> None:
         if not self.cost_weight >= 0:
@@ -54,9 +75,19 @@ def _where(x: float, y: float) -> str:
 class GlobalPlanner:
     def __init__(self, params: PlannerParams | None = None) -> None:
         self.params = params or PlannerParams()
+        self._lattice: HeadingLattice | None = None
+        #: how the last plan was found: "grid" or "lattice" (tests, benchmarks)
+        self.last_search = ""
 
-    def plan(self, cm: Costmap, start: tuple[float, float], goal: tuple[float, float]) -> F64:
-        """The path (N, 2) in ``map`` from ``start`` to ``goal``, both included."""
+    def plan(
+        self,
+        cm: Costmap,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        start_yaw: float | None = None,
+    ) -> F64:
+        """The path (N, 2) in ``map`` from ``start`` to ``goal``, both included;
+        ``start_yaw``, the robot's heading, makes the first turn checked too."""
         g = cm.cell(*goal)
         if g is None:
             raise PlanError(f"the goal {_where(*goal)} is outside the map")
@@ -90,7 +121,62 @@ class GlobalPlanner:
         pts[-1] = goal
         if s_free != s:
             pts = np.vstack([np.asarray(start, np.float64)[None], pts])
-        return self.densify(self.shorten(cm, pts))
+        path, fits = self.shorten(cm, pts, None, start_yaw, give_up=True)
+        self.last_search = "grid"
+        if not fits:
+            # the outline's path is longer than the disc's, but not by twice
+            limit = 2.0 * float(cum[g]) * cm.resolution + 1.0
+            found = self._on_lattice(cm, start, s_free, g, goal, start_yaw, limit)
+            if found is not None:
+                path = found
+                self.last_search = "lattice"
+            else:
+                path, _ = self.shorten(cm, pts, None, start_yaw)
+        return self.densify(path)
+
+    def _on_lattice(
+        self,
+        cm: Costmap,
+        start: tuple[float, float],
+        s_free: tuple[int, int],
+        g: tuple[int, int],
+        goal: tuple[float, float],
+        start_yaw: float | None,
+        limit: float,
+    ) -> F64 | None:
+        """The path found on the heading lattice and shortened, None when the lattice
+        has none (the grid's path then stands: the controller's checks stop the base
+        before its outline touches anything)."""
+        pr = self.params
+        lat = self._lattice
+        if lat is None or lat.cm is not cm or lat.version != cm.version:
+            lat = self._lattice = HeadingLattice(cm, pr.padding, pr.cost_weight, pr.turn_cost)
+        yaw = start_yaw if start_yaw is not None else 0.0
+        k0 = lat.heading_of(yaw)
+        order = sorted(range(len(lat.free)), key=lambda k: abs(wrap((k - k0) * math.pi / 4)))
+        first = [k for k in order if lat.free[k][s_free]]
+        if not first:
+            return None
+        nodes = lat.search((first[0], *s_free), g, limit)
+        if nodes is None:
+            return None
+        cells: list[tuple[int, int]] = []
+        heads: list[float] = []
+        for k, r, c in nodes:  # turns on the spot repeat a cell: its last heading leaves
+            if cells and cells[-1] == (r, c):
+                heads[-1] = k * math.pi / 4
+            else:
+                cells.append((r, c))
+                heads.append(k * math.pi / 4)
+        pts = cm.centre(np.asarray(cells, np.intp))
+        if s_free == cm.cell(*start):
+            pts[0] = start
+        else:
+            pts = np.vstack([np.asarray(start, np.float64)[None], pts])
+            heads.insert(0, math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0]))
+        pts[-1] = goal
+        path, _ = self.shorten(cm, pts, np.asarray(heads), start_yaw)
+        return path
 
     def _escape(self, cm: Costmap, s: tuple[int, int]) -> tuple[int, int] | None:
         if not cm.lethal[s]:
@@ -107,31 +193,81 @@ class GlobalPlanner:
             return None
         return (int(rr[i] + r0), int(cc[i] + c0))
 
-    def shorten(self, cm: Costmap, pts: F64) -> F64:
-        """The string pull described in the module docstring."""
+    def shorten(
+        self,
+        cm: Costmap,
+        pts: F64,
+        heads: F64 | None = None,
+        yaw: float | None = None,
+        give_up: bool = False,
+    ) -> tuple[F64, bool]:
+        """The string pull described in the module docstring, and whether every kept
+        segment and turn fits the outline. ``heads[i]`` is the heading the path leaves
+        point ``i`` with (the lattice's; the direction to the next point when None),
+        ``yaw`` the robot's heading at the start (None: the first turn is not checked).
+        Where no shortcut fits, the next point is kept as it is (with ``give_up``, the
+        pull stops there and returns what it has, and False)."""
         if len(pts) <= 2:
-            return pts
+            fits = yaw is None or self._turn_clear(cm, pts[0], yaw, _heading(pts[0], pts[-1]))
+            return pts, fits
+        if heads is None:
+            d = np.diff(pts, axis=0)
+            heads = np.append(np.arctan2(d[:, 1], d[:, 0]), 0.0)
         cost_at = np.minimum(self._cost(cm, pts), 1.0)  # a lethal start caps at 1
         out = [0]
         i = 0
         n = len(pts)
+        arrive = yaw
+        fits = True
         while i < n - 1:
-            best = i + 1
+            best, phi = i + 1, float(heads[i])
             # the farthest j whose segment is no worse than the path i..j (worst cost)
+            # and whose segment and turns the outline fits
             worst = np.maximum.accumulate(cost_at[i:])
-            for j in range(n - 1, i + 1, -1):
-                if self._segment_cost(cm, pts[i], pts[j]) <= worst[j - i] + 1e-6:
-                    best = j
+            seg = self._segment_costs(cm, pts[i], pts[i + 1 :])
+            for j in np.flatnonzero(seg <= worst[1:] + 1e-6)[::-1] + i + 1:
+                h = _heading(pts[i], pts[j])
+                if arrive is not None and not self._turn_clear(cm, pts[i], arrive, h):
+                    continue
+                if j < n - 1 and not self._turn_clear(cm, pts[j], h, float(heads[j])):
+                    continue
+                if self._segment_clear(cm, pts[i], pts[j], h):
+                    best, phi = j, h
                     break
-            out.append(best)
+            else:
+                fits = False
+                if give_up:
+                    return pts[out], False
+            out.append(int(best))
+            arrive = phi
             i = best
-        return pts[out]
+        return pts[out], fits
 
-    def _segment_cost(self, cm: Costmap, a: F64, b: F64) -> float:
+    def _turn_clear(self, cm: Costmap, p: F64, h0: float, h1: float) -> bool:
+        dh = wrap(h1 - h0)
+        n = math.ceil(abs(dh) / self.params.turn_step)
+        if n == 0:
+            return True
+        th = h0 + dh * np.linspace(0.0, 1.0, n + 1)
+        poses = np.stack([np.full(n + 1, p[0]), np.full(n + 1, p[1]), th], 1)
+        return bool(cm.footprint_clear(poses, self.params.padding).all())
+
+    def _segment_clear(self, cm: Costmap, a: F64, b: F64, h: float) -> bool:
         n = max(2, math.ceil(float(np.hypot(*(b - a))) / (0.5 * cm.resolution)) + 1)
         t = np.linspace(0.0, 1.0, n)[:, None]
-        c = self._cost(cm, a[None] + t * (b - a)[None])
-        return float(c.max())
+        xy = a[None] + t * (b - a)[None]
+        poses = np.concatenate([xy, np.full((n, 1), h)], 1)
+        return bool(cm.footprint_clear(poses, self.params.padding).all())
+
+    def _segment_costs(self, cm: Costmap, a: F64, bs: F64) -> F64:
+        """The worst cost along each segment from ``a`` to one of ``bs`` (M, 2),
+        sampled every half cell (all at once: the pull tries them all)."""
+        length = float(np.hypot(*(bs - a).T).max())
+        n = max(2, math.ceil(length / (0.5 * cm.resolution)) + 1)
+        t = np.linspace(0.0, 1.0, n)[None, :, None]
+        xy = a[None, None] + t * (bs - a)[:, None, :]
+        c = self._cost(cm, xy.reshape(-1, 2)).reshape(len(bs), n)
+        return np.asarray(c.max(axis=1), np.float64)
 
     @staticmethod
     def _cost(cm: Costmap, pts: F64) -> F64:
@@ -153,6 +289,10 @@ class GlobalPlanner:
             t = np.arange(1, n + 1, dtype=np.float64)[:, None] / n
             out.append(a[None] + t * (b - a)[None])
         return np.vstack(out)
+
+
+def _heading(a: F64, b: F64) -> float:
+    return math.atan2(float(b[1] - a[1]), float(b[0] - a[0]))
 
 
 def path_length(pts: F64) -> float:

@@ -1,0 +1,116 @@
+"""The robot's outline in planning and control (issue 12): the plan through the 1 m
+doorway around a box fits the outline at every pose and every turn, and the controller
+following it (a unicycle integrated from its commands, no physics) never puts the
+outline into a wall or the box. Fast: no MuJoCo, no gateway."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from backends.navstack.costmap import Costmap
+from backends.navstack.heading_lattice import HeadingLattice
+from backends.navstack.map_store import OCCUPIED, GridMap
+from backends.navstack.nav_task import NavTask
+from backends.navstack.planner import GlobalPlanner
+from backends.navstack.se2 import wrap
+from backends.sim.reference_map import reference_map, scene_model
+
+BOX = (1.6, 0.0)  # as in test_nav_goals: on the straight way to the doorway
+DOOR_GOAL = (3.8, -0.25, 0.0)
+
+
+def room(*boxes: tuple[float, float]) -> GridMap:
+    g = reference_map(scene_model("room"))
+    for bx, by in boxes:  # a 0.4 m box, its cells occupied where it covers any part
+        c = np.floor((np.array([bx - 0.2, bx + 0.2]) - g.origin[0]) / g.resolution)
+        r = np.floor((np.array([by - 0.2, by + 0.2]) - g.origin[1]) / g.resolution)
+        g.cells[int(r[0]) : int(r[1]) + 1, int(c[0]) : int(c[1]) + 1] = OCCUPIED
+    return g
+
+
+def poses_along(path: np.ndarray) -> tuple[np.ndarray, list[tuple[float, float, float]]]:
+    """The poses driving the path facing along it, and its corners (x, y, turn)."""
+    d = np.diff(path, axis=0)
+    h = np.arctan2(d[:, 1], d[:, 0])
+    poses = np.concatenate([path[:-1], h[:, None]], 1)
+    corners = [
+        (float(path[i + 1, 0]), float(path[i + 1, 1]), wrap(float(h[i + 1] - h[i])))
+        for i in range(len(h) - 1)
+        if abs(wrap(float(h[i + 1] - h[i]))) > 1e-6
+    ]
+    return poses, corners
+
+
+def test_the_lattice_is_never_more_optimistic_than_the_outline() -> None:
+    """Where the lattice says the outline fits at a heading, the exact outline check
+    (the controller's) agrees, at random cells of the room."""
+    cm = Costmap(room(BOX))
+    lat = HeadingLattice(cm, padding=0.03, cost_weight=2.0, turn_cost=0.1)
+    rr, cc = np.nonzero(~cm.lethal)
+    pick = np.random.default_rng(1).choice(len(rr), 3000)
+    xy = cm.centre(np.stack([rr[pick], cc[pick]], 1))
+    for k in range(8):
+        poses = np.concatenate([xy, np.full((len(pick), 1), k * math.pi / 4)], 1)
+        exact = cm.footprint_clear(poses, padding=0.03)
+        said = lat.free[k][rr[pick], cc[pick]]
+        assert not (said & ~exact).any(), k
+        assert said.sum() > 0.9 * exact.sum(), "the lattice is too pessimistic to be useful"
+
+
+def test_the_plan_around_a_box_into_the_doorway_fits_the_outline() -> None:
+    """The disc of the robot's half width fits a diagonal way into the doorway that the
+    robot does not (0.80 m wide, 0.84 m long); the plan goes in straight: every pose
+    along it, facing along it, and every turn at its corners clear the outline."""
+    cm = Costmap(room(BOX))
+    pl = GlobalPlanner()
+    path = pl.plan(cm, (0.1, 0.0), DOOR_GOAL[:2], 0.0)
+    assert pl.last_search == "lattice"
+    assert math.dist(path[-1], DOOR_GOAL[:2]) < 1e-9
+    poses, corners = poses_along(path)
+    assert cm.footprint_clear(poses, padding=0.03).all()
+    for x, y, turn in corners:
+        th = np.linspace(0.0, turn, 30)
+        before = poses[np.argmin(np.hypot(poses[:, 0] - x, poses[:, 1] - y)) - 1, 2]
+        sweep = np.stack([np.full(30, x), np.full(30, y), before + th], 1)
+        assert cm.footprint_clear(sweep, padding=0.02).all(), (x, y, turn)
+    # in the doorway (its wall at x in 2.95 .. 3.05) the heading is the doorway's axis
+    at_door = np.abs(poses[:, 0] - 3.0) < 0.25
+    assert (np.abs(wrap(poses[at_door, 2])) < 0.05).all()
+    # open space needs no lattice: across the room the grid's path is kept
+    pl.plan(cm, (0.0, 1.5), (-1.6, -2.0), 0.0)
+    assert pl.last_search == "grid"
+
+
+def test_following_the_plan_never_touches_anything() -> None:
+    """The navigator's task (planner, controller, replanning) drives a unicycle from
+    the start pose; the box appears once it has moved 0.1 m. It reaches the goal beyond
+    the doorway, and at no step is the outline (no margin) in a wall or the box."""
+    cm = Costmap(room())
+    truth = Costmap(room(BOX))
+    task = NavTask(1, DOOR_GOAL, cm)
+    pose = (0.0, 0.0, 0.0)
+    task.plan(pose, 0.0)
+    t, dt, placed = 0.0, 0.04, False
+    while t < 90.0:
+        changed = False
+        if not placed and pose[0] > 0.1:
+            cm.static = truth.static.copy()
+            cm._static_df = truth._static_df
+            cm._inflate()
+            placed = changed = True
+        out = task.tick(t, pose, dt, changed)
+        if out.state in ("reached", "failed"):
+            break
+        v, w = out.cmd
+        x, y, th = pose
+        pose = (
+            x + v * dt * math.cos(th + w * dt / 2),
+            y + v * dt * math.sin(th + w * dt / 2),
+            th + w * dt,
+        )
+        assert truth.footprint_clear(np.array([pose]), padding=0.0)[0], (t, pose)
+        t += dt
+    assert out.state == "reached", out
+    assert math.dist(pose[:2], DOOR_GOAL[:2]) < 0.1 and abs(wrap(pose[2])) < 0.1
