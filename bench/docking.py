@@ -9,8 +9,10 @@ rooms (beyond the doorway too): off the dock (``/control/ctrl_pose`` 0.5 m forwa
 ``/control/nav2_pose`` to the start, then ``/auto_charing`` ``{force: false}``, timed in
 the robot's time and in wall time; a run succeeds when the goal succeeds and the sim's
 contact check (``_sim/charging``) says the contacts touch. A protective stop (which
-fails its run) is cleared before the next run. Prints each run and the success rate,
-median and worst time.
+fails its run) is cleared before the next run. MuJoCo's contacts are watched every
+cycle: any of the robot's geoms touching the world (a wall, the table's leg, the shelf;
+not the floor, not the dock, which the charging contacts touch) is counted, with the
+pair. Prints each run and the success rate, median and worst time, touches and stops.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+import mujoco
 import numpy as np
 
 from backends.sim import SimBackend
@@ -77,6 +80,38 @@ class Goals:
         raise TimeoutError(f"goal {sec} did not end")
 
 
+class Touches:
+    """The robot's geoms touching the static world (not the floor, not the dock),
+    from MuJoCo's contacts each cycle: (time, robot geom, world geom)."""
+
+    def __init__(self, b: SimBackend) -> None:
+        m = b.robot.model
+        root = m.body_rootid[m.body("base").id]
+        self.model = m
+        self.data = b.robot.data
+        self.robot = {g for g in range(m.ngeom) if m.body_rootid[m.geom_bodyid[g]] == root}
+        self.world = {
+            g
+            for g in range(m.ngeom)
+            if m.body_weldid[m.geom_bodyid[g]] == 0
+            and m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
+            and m.geom(g).name != "dock"
+        }
+        self.seen: list[tuple[float, str, str]] = []
+        b.on_cycle(self._check)
+
+    def _check(self, _: object) -> None:
+        d = self.data
+        for c in d.contact[: d.ncon]:
+            a, b = int(c.geom1), int(c.geom2)
+            if a in self.world:
+                a, b = b, a
+            if a in self.robot and b in self.world:
+                m = self.model
+                name = m.geom(a).name or m.body(m.geom_bodyid[a]).name
+                self.seen.append((float(d.time), name, m.geom(b).name))
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -91,6 +126,7 @@ def main() -> None:
     port = args.port or free_port()
     print(f"# docking: {machine()}")
     b = SimBackend(speed=0, navigation=True, cameras=None)
+    touches = Touches(b)
     gw = Gateway(b, listen=[f"tcp/127.0.0.1:{port}"], state_dir=Path(tempfile.mkdtemp()))
     try:
         with connect(f"tcp/127.0.0.1:{port}", timeout=30) as robot:
@@ -106,12 +142,15 @@ def main() -> None:
             sim_t: list[float] = []
             wall_t: list[float] = []
             ok = 0
+            stops = 0
             for k, start in enumerate(STARTS[: args.runs]):
+                n_touch = len(touches.seen)
                 sec = 100 + 2 * k
                 if b.charging.state(b.now()).charging:  # off the dock first
                     robot.publish("/control/ctrl_pose", pose(0.5, 0.0, 0.0, sec, ""))
                     goals.wait(sec)
                 if b.in_protective_stop():  # a failed run does not fail the next ones
+                    stops += 1
                     robot.call("/control/set_property", {"property_type": "ClearError"})
                 robot.publish("/control/nav2_pose", pose(*start, sec + 1))
                 s = goals.wait(sec + 1)
@@ -129,10 +168,17 @@ def main() -> None:
                     f"{'docked' if good else 'FAILED'} in {dt:.1f} s robot time ({dw:.1f} s wall); "
                     f"contacts along {touch.along * 100:.1f} cm, lateral "
                     f"{touch.lateral * 100:.1f} cm, angle {math.degrees(touch.angle):.1f} deg; "
-                    f"{res.result.message}"
+                    f"{res.result.message}; touches of the world {len(touches.seen) - n_touch}"
+                    f" {touches.seen[n_touch:][:3] or ''}"
+                    f"{'; PROTECTIVE STOP' if b.in_protective_stop() else ''}"
                 )
             n = min(args.runs, len(STARTS))
-            print(f"success {ok}/{n}")
+            stops += b.in_protective_stop()
+            print(
+                f"success {ok}/{n}; protective stops {stops}; touches of the world "
+                f"{len(touches.seen)} (robot geom, world geom: "
+                f"{sorted({(a, w) for _, a, w in touches.seen})})"
+            )
             if sim_t:
                 print(
                     f"time to dock, robot time: median {np.median(sim_t):.1f} s, worst "

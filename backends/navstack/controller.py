@@ -68,7 +68,7 @@ class ControllerParams:
     corner_tolerance: float = 0.05
     align_tolerance: float = 0.08
     #: the outline's margin for the arc check while driving (m; turns: none)
-    footprint_padding: float = 0.02
+    footprint_padding: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("desired_linear_vel", "lookahead_time", "min_lookahead_dist"):
@@ -160,8 +160,10 @@ class Controller:
             self._align = False
         turn_first = abs(angle) > pr.rotate_to_heading_min_angle or self._align
         if turn_first and dist_goal > 2 * pr.xy_goal_tolerance:
-            if abs(self.cmd[0]) > 0.02:  # brake before turning on the spot
-                self.cmd = self._ramp(0.0, self.cmd[1], dt)
+            if abs(self.cmd[0]) > 0.02:  # brake before turning on the spot: at twice
+                # the ramp's rate, as for an obstacle (a new path may turn at once, and
+                # every 0.1 m driven on may leave less room to turn)
+                self.cmd = self._ramp(0.0, self.cmd[1], dt, brake=True)
                 return self.cmd, "rotating"
             self._align = True
             return self._turn(angle, dt, cm, pose)

@@ -6,7 +6,10 @@ when the obstacle layer changes and the path ahead (``blocked_lookahead`` m) cro
 lethal cell, or the controller's arc check says ``blocked``, replan at once; when no
 plan helps, run the :class:`~.recoveries.Recoveries` (stop and wait, back up) and
 replan after each; the goal fails when they are used up, or when the base made less
-than ``progress_dist`` of progress in ``progress_timeout`` s (Nav2's progress checker).
+than ``progress_dist`` of progress in ``progress_timeout`` s (Nav2's progress checker:
+progress is moving that far from where the base was at the last progress, or coming
+that much closer to the goal along the path; a replan lengthens the path, so the
+distance along it alone would take a detour for no progress).
 :meth:`NavTask.tick` is called at the control rate with the base's pose in ``map``.
 """
 
@@ -65,14 +68,15 @@ class NavTask:
         self.path: F64 = np.zeros((0, 2))
         self.behaviour: Wait | BackUp | None = None
         self._blocked_since: float | None = None
-        self._progress = (0.0, math.inf)  # (t, distance remaining) of the last progress
+        # (t, distance remaining, x, y) at the last progress
+        self._progress = (0.0, math.inf, 0.0, 0.0)
         self.reason = ""
 
     def plan(self, pose: Pose2, t: float = 0.0) -> F64:
         """The first plan (raises :class:`PlanError`); the task then drives."""
         self._set_path(self.planner.plan(self.cm, pose[:2], self.goal[:2], pose[2]))
         self.state = "driving"
-        self._progress = (t, self.ctl.remaining(pose))
+        self._progress = (t, self.ctl.remaining(pose), pose[0], pose[1])
         return self.path
 
     def _set_path(self, path: F64) -> None:
@@ -106,9 +110,12 @@ class NavTask:
             return Tick((0.0, 0.0), self.state, 0.0, self.reason)
         new_path: F64 | None = None
         remaining = self.ctl.remaining(pose)
-        if remaining < self._progress[1] - self.params.progress_dist or self.ctl._final_turn:
-            self._progress = (t, remaining)
-        elif t - self._progress[0] > self.params.progress_timeout:
+        t_p, left, px, py = self._progress
+        moved = math.hypot(pose[0] - px, pose[1] - py)
+        pd = self.params.progress_dist
+        if remaining < left - pd or moved >= pd or self.ctl._final_turn:
+            self._progress = (t, remaining, pose[0], pose[1])
+        elif t - t_p > self.params.progress_timeout:
             return self._fail(
                 f"no progress: less than {self.params.progress_dist} m in "
                 f"{self.params.progress_timeout:g} s"
