@@ -210,6 +210,7 @@ class GlobalPlanner:
         if len(pts) <= 2:
             fits = yaw is None or self._turn_clear(cm, pts[0], yaw, _heading(pts[0], pts[-1]))
             return pts, fits
+        lattice = heads is not None
         if heads is None:
             d = np.diff(pts, axis=0)
             heads = np.append(np.arctan2(d[:, 1], d[:, 0]), 0.0)
@@ -225,11 +226,15 @@ class GlobalPlanner:
             # and whose segment and turns the outline fits
             worst = np.maximum.accumulate(cost_at[i:])
             seg = self._segment_costs(cm, pts[i], pts[i + 1 :])
+            seg[0] = 0.0  # the path's own next step is always a candidate
             for j in np.flatnonzero(seg <= worst[1:] + 1e-6)[::-1] + i + 1:
                 h = _heading(pts[i], pts[j])
                 if arrive is not None and not self._turn_clear(cm, pts[i], arrive, h):
                     continue
-                if j < n - 1 and not self._turn_clear(cm, pts[j], h, float(heads[j])):
+                # the lattice's heading at j has a way on that fits: the turn to it
+                # must fit too (the grid's next step promises nothing: there the turn
+                # is checked with the next segment's, as this one's at i)
+                if lattice and j < n - 1 and not self._turn_clear(cm, pts[j], h, float(heads[j])):
                     continue
                 if self._segment_clear(cm, pts[i], pts[j], h):
                     best, phi = j, h
