@@ -3,6 +3,7 @@ simulated time, recordings of what the physics did."""
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -10,11 +11,12 @@ from typing import Any
 
 import numpy as np
 
+from backends.navstack.se2 import yaw_of_quaternion
 from backends.sim import SimBackend
 from gateway.client import Robot, connect
 from gateway.robot import HOME
 from gateway.server import Gateway
-from schemas import JOINT_NAMES
+from schemas import JOINT_NAMES, Event, NavigationStatus, Path, PoseStamped
 
 HOME_Q = np.array([HOME[n] for n in JOINT_NAMES])
 
@@ -98,3 +100,68 @@ def sim_gateway(state_dir: Any, **backend: Any) -> Iterator[tuple[SimBackend, Ro
             yield b, robot
     finally:
         gw.close()
+
+
+class NavWatch:
+    """Everything the robot says about base goals, received over Zenoh: the statuses on
+    ``_gateway/navigation``, the paths on ``_gateway/navigation/path``, the records on
+    ``_gateway/events``, and the simulator's ground truth as (t, x, y, yaw)."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.status: list[NavigationStatus] = []
+        self.events: list[Event] = []
+        self.paths: list[Path] = []
+        self.truth: list[tuple[float, float, float, float]] = []
+        self.lock = threading.Lock()
+        n = robot.node
+        self.subs = [
+            n.subscribe("_gateway/navigation", NavigationStatus, self._add(self.status)),
+            n.subscribe("_gateway/events", Event, self._add(self.events)),
+            n.subscribe("_gateway/navigation/path", Path, self._add(self.paths)),
+            n.subscribe("/_sim/ground_truth", PoseStamped, self._on_truth),
+        ]
+
+    def _add(self, into: list[Any]) -> Any:
+        def add(m: Any) -> None:
+            with self.lock:
+                into.append(m)
+
+        return add
+
+    def _on_truth(self, m: PoseStamped) -> None:
+        q, p, t = m.pose.orientation, m.pose.position, m.header.stamp
+        with self.lock:
+            self.truth.append(
+                (t.sec + 1e-9 * t.nanosec, p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w))
+            )
+
+    def of(self, goal_id: int) -> list[NavigationStatus]:
+        with self.lock:
+            return [s for s in self.status if s.goal_id == goal_id]
+
+    def by_stamp(self, sec: int) -> list[NavigationStatus]:
+        with self.lock:
+            return [s for s in self.status if s.goal_stamp.sec == sec]
+
+    def last_state(self, sec: int) -> str:
+        s = self.by_stamp(sec)
+        return s[-1].state if s else ""
+
+    def pose(self) -> tuple[float, float, float]:
+        with self.lock:
+            return self.truth[-1][1:]
+
+    def event(self, where: str, code: str, timeout: float = 10.0) -> Event:
+        """The latest ``code`` record whose source contains ``where``, waited for."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self.lock:
+                hit = [e for e in self.events if where in e.source and e.code == code]
+            if hit:
+                return hit[-1]
+            time.sleep(0.01)
+        raise AssertionError(f"no {code} event on {where}: {[e.code for e in self.events]}")
+
+    def close(self) -> None:
+        for s in self.subs:
+            s.undeclare()

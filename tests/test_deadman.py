@@ -26,7 +26,7 @@ from gateway.server import Gateway
 from schemas import Event
 
 from .conftest import free_port, locator, wait_until
-from .sim_helpers import prop, recording, sim_until
+from .sim_helpers import NavWatch, Recorder, prop, recording, sim_until
 
 ROOT = Path(__file__).resolve().parent.parent
 CLIENT = ROOT / "tests" / "deadman_client.py"
@@ -97,6 +97,13 @@ def rest_from(samples: list[Sample], t0: float, still: Callable[[Sample], bool])
     return rest
 
 
+def arm_moving(b: SimBackend, rec: Recorder) -> None:
+    """Wait until the client's arm motion shows in the recording (over 0.1 rad/s)."""
+    assert sim_until(b, lambda: bool(rec.samples) and rec.samples[-1][1] > 0.1, 5.0), rec.samples[
+        -1:
+    ]
+
+
 def at_rest(s: Sample) -> bool:
     return s[1] < ARM_REST and s[2] < BASE_REST
 
@@ -111,9 +118,7 @@ def test_a_killed_stop_on_loss_client_brings_the_robot_to_a_standstill(
         client = start_client(where, True)
         try:
             # the arm and the base are moving
-            assert sim_until(b, lambda: bool(rec.samples) and rec.samples[-1][1] > 0.1, 5.0), (
-                rec.samples[-1:]
-            )
+            arm_moving(b, rec)
             assert sim_until(b, lambda: rec.samples[-1][2] > 0.2, 5.0), rec.samples[-1:]
             motion = b.controller.goals.active
             assert motion is not None and not motion.done.is_set()
@@ -154,9 +159,7 @@ def test_a_killed_client_without_the_flag_changes_nothing(
     with recording(b, lambda plant: sample(plant, b)) as rec:
         client = start_client(where, False)
         try:
-            assert sim_until(b, lambda: bool(rec.samples) and rec.samples[-1][1] > 0.1, 5.0), (
-                rec.samples[-1:]
-            )
+            arm_moving(b, rec)
             motion = b.controller.goals.active
             assert motion is not None
         finally:
@@ -173,14 +176,14 @@ def test_a_killed_client_without_the_flag_changes_nothing(
 def test_a_vanished_stop_on_loss_client_cancels_its_navigation(tmp_path: Path) -> None:
     """A navigation goal (nav2_pose) drives the base on its own: the dead-man cancels
     it too, and the base comes to rest."""
-    from .test_nav_goals import Watch, send_goal, wait_state
+    from .test_nav_goals import send_goal, wait_state
 
     port = free_port()
     b = SimBackend(speed=0.0, navigation=True)
     gw = Gateway(b, listen=[locator(port)], state_dir=tmp_path)
     try:
         with connect(locator(port), timeout=20) as robot:
-            w = Watch(robot)
+            w = NavWatch(robot)
             assert sim_until(b, lambda: bool(w.truth), 5.0)
             with connect(locator(port), timeout=20, stop_on_loss=True) as driver:
                 send_goal(driver, 1.5, -0.5, math.pi, sec=40)

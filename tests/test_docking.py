@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -26,66 +25,22 @@ from backends.sim.world import DOCK, DOCK_HALF, OBSTACLES
 from gateway.client import Robot
 from gateway.transport import GoalRejected, ServiceError
 from gateway.transport.keys import key_of
-from schemas import Event, GatewayInfo, NavigationStatus, PoseStamped
+from schemas import GatewayInfo, NavigationStatus
 from schemas.protocol import SimReply
 
-from .sim_helpers import sim_gateway, sim_until, sim_wait
+from .sim_helpers import NavWatch, sim_gateway, sim_until, sim_wait
 
 DOCK_FACE_X = DOCK[0] + DOCK_HALF[0]
 HALF_LENGTH = 0.3  # the base's front and back faces from its centre
 
 
-class Watch:
-    """What the robot says about base goals and events, received over Zenoh."""
-
-    def __init__(self, robot: Robot) -> None:
-        self.status: list[NavigationStatus] = []
-        self.events: list[Event] = []
-        self.truth: PoseStamped | None = None
-        self.lock = threading.Lock()
-        n = robot.node
-        self.subs = [
-            n.subscribe("_gateway/navigation", NavigationStatus, self._add(self.status)),
-            n.subscribe("_gateway/events", Event, self._add(self.events)),
-            n.subscribe("/_sim/ground_truth", PoseStamped, self._on_truth),
-        ]
-
-    def _add(self, into: list[Any]) -> Any:
-        def add(m: Any) -> None:
-            with self.lock:
-                into.append(m)
-
-        return add
-
-    def _on_truth(self, m: PoseStamped) -> None:
-        self.truth = m
-
-    def by_stamp(self, sec: int) -> list[NavigationStatus]:
-        with self.lock:
-            return [s for s in self.status if s.goal_stamp.sec == sec]
-
-    def event(self, where: str, code: str, timeout: float = 10.0) -> Event:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with self.lock:
-                hit = [e for e in self.events if where in e.source and e.code == code]
-            if hit:
-                return hit[-1]
-            time.sleep(0.01)
-        raise AssertionError(f"no {code} event on {where}: {[e.code for e in self.events]}")
-
-    def close(self) -> None:
-        for s in self.subs:
-            s.undeclare()
-
-
 @pytest.fixture(scope="module")
-def sim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SimBackend, Robot, Watch]]:
+def sim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SimBackend, Robot, NavWatch]]:
     gen = sim_gateway(tmp_path_factory.mktemp("dock"), speed=0.0, navigation=True)
     b, robot = next(gen)
-    watch = Watch(robot)
+    watch = NavWatch(robot)
     try:
-        assert sim_until(b, lambda: watch.truth is not None and b.robot.time > 1.0, 10.0)
+        assert sim_until(b, lambda: bool(watch.truth) and b.robot.time > 1.0, 10.0)
         yield b, robot, watch
         watch.close()
         assert not [e for e in watch.events if e.code == "protective_stop"], "a protective stop"
@@ -103,7 +58,7 @@ def pose_msg(x: float, y: float, yaw: float, sec: int, frame: str) -> dict[str, 
     }
 
 
-def ended(w: Watch, sec: int, timeout: float = 90.0) -> NavigationStatus:
+def ended(w: NavWatch, sec: int, timeout: float = 90.0) -> NavigationStatus:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         s = w.by_stamp(sec)
@@ -113,7 +68,9 @@ def ended(w: Watch, sec: int, timeout: float = 90.0) -> NavigationStatus:
     raise AssertionError(f"goal {sec} did not end: {[x.state for x in w.by_stamp(sec)]}")
 
 
-def ctrl_pose(robot: Robot, w: Watch, x: float, y: float, yaw: float, sec: int) -> NavigationStatus:
+def ctrl_pose(
+    robot: Robot, w: NavWatch, x: float, y: float, yaw: float, sec: int
+) -> NavigationStatus:
     robot.publish("/control/ctrl_pose", pose_msg(x, y, yaw, sec, "base_footprint"))
     return ended(w, sec)
 
@@ -134,7 +91,7 @@ def odom(b: SimBackend) -> tuple[float, float, float]:
 
 
 def test_bad_relative_goals_are_refused_and_the_base_stays(
-    sim: tuple[SimBackend, Robot, Watch],
+    sim: tuple[SimBackend, Robot, NavWatch],
 ) -> None:
     b, robot, w = sim
     before = truth(b)
@@ -160,7 +117,7 @@ def test_bad_relative_goals_are_refused_and_the_base_stays(
     assert not w.by_stamp(900) and not w.by_stamp(901)
 
 
-def test_ctrl_pose_is_exact_by_odometry(sim: tuple[SimBackend, Robot, Watch]) -> None:
+def test_ctrl_pose_is_exact_by_odometry(sim: tuple[SimBackend, Robot, NavWatch]) -> None:
     b, robot, w = sim
     start = odom(b)
     goal = (0.4, 0.2, math.radians(45.0))
@@ -181,7 +138,7 @@ def place(robot: Robot, **req: Any) -> SimReply:
     return robot.node.query(key, SimReply, req, 5.0)
 
 
-def test_ctrl_pose_stops_short_of_an_obstacle(sim: tuple[SimBackend, Robot, Watch]) -> None:
+def test_ctrl_pose_stops_short_of_an_obstacle(sim: tuple[SimBackend, Robot, NavWatch]) -> None:
     b, robot, w = sim
     x, y, yaw = truth(b)
     hx = OBSTACLES["box_2"][1][0]
@@ -200,7 +157,7 @@ def test_ctrl_pose_stops_short_of_an_obstacle(sim: tuple[SimBackend, Robot, Watc
         assert place(robot, name="box_2", park=True).success
 
 
-def test_a_client_cmd_vel_cancels_ctrl_pose(sim: tuple[SimBackend, Robot, Watch]) -> None:
+def test_a_client_cmd_vel_cancels_ctrl_pose(sim: tuple[SimBackend, Robot, NavWatch]) -> None:
     b, robot, w = sim
     sim_wait(b, 0.3)  # scans without the box the last test parked
     robot.publish("/control/ctrl_pose", pose_msg(0.0, 0.0, math.radians(90.0), 6, ""))
@@ -224,7 +181,7 @@ def switch(robot: Robot, mode: int) -> None:
     assert res.success, res.message
 
 
-def test_outside_autonomous_nothing_runs(sim: tuple[SimBackend, Robot, Watch]) -> None:
+def test_outside_autonomous_nothing_runs(sim: tuple[SimBackend, Robot, NavWatch]) -> None:
     b, robot, w = sim
     switch(robot, 2)  # TELEOPERATION: localization only
     try:
@@ -247,7 +204,7 @@ def test_outside_autonomous_nothing_runs(sim: tuple[SimBackend, Robot, Watch]) -
         switch(robot, 1)
 
 
-def test_save_charging_pose_then_dock_and_cancel(sim: tuple[SimBackend, Robot, Watch]) -> None:
+def test_save_charging_pose_then_dock_and_cancel(sim: tuple[SimBackend, Robot, NavWatch]) -> None:
     b, robot, w = sim
     # 1.15 m from the dock's face to the front lidar: too far, refused with the distance
     robot.publish("/control/nav2_pose", pose_msg(DOCK_FACE_X + 1.46, DOCK[1], math.pi, 3, "map"))

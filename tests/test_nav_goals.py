@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -21,80 +20,28 @@ from backends.navstack.costmap import ARMS_BOX, Costmap, CostmapParams
 from backends.navstack.map_store import FREE, OCCUPIED, GridMap
 from backends.navstack.planner import GlobalPlanner, PlanError, path_length
 from backends.navstack.scan import Scan
-from backends.navstack.se2 import wrap, yaw_of_quaternion
+from backends.navstack.se2 import wrap
 from backends.sim import SimBackend
 from backends.sim.reference_map import reference_map, scene_model
 from gateway.client import GoalFailed, Robot, connect, connect_async
 from gateway.server import Gateway
 from gateway.transport.keys import key_of
-from schemas import JOINT_NAMES, Event, NavigationStatus, Path, PoseStamped
+from schemas import JOINT_NAMES, NavigationStatus
 from schemas.protocol import SimReply
 
 from .conftest import free_port, locator
-from .sim_helpers import sim_until, sim_wait
+from .sim_helpers import NavWatch, sim_until, sim_wait
 
 DOOR_GOAL = (3.8, -0.25, 0.0)
 #: where box_0 (0.4 m x 0.4 m) appears: on the straight way from the start to the doorway
 BOX = (1.6, 0.0)
 
 
-class Watch:
-    """Everything the robot says about navigation, received over Zenoh."""
-
-    def __init__(self, robot: Robot) -> None:
-        self.status: list[NavigationStatus] = []
-        self.events: list[Event] = []
-        self.paths: list[Path] = []
-        self.truth: list[tuple[float, float, float, float]] = []
-        self.lock = threading.Lock()
-        n = robot.node
-        self.subs = [
-            n.subscribe("_gateway/navigation", NavigationStatus, self._add(self.status)),
-            n.subscribe("_gateway/events", Event, self._add(self.events)),
-            n.subscribe("_gateway/navigation/path", Path, self._add(self.paths)),
-            n.subscribe("/_sim/ground_truth", PoseStamped, self._on_truth),
-        ]
-
-    def _add(self, into: list[Any]) -> Any:
-        def add(m: Any) -> None:
-            with self.lock:
-                into.append(m)
-
-        return add
-
-    def _on_truth(self, m: PoseStamped) -> None:
-        q, p, t = m.pose.orientation, m.pose.position, m.header.stamp
-        with self.lock:
-            self.truth.append(
-                (t.sec + 1e-9 * t.nanosec, p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w))
-            )
-
-    def of(self, goal_id: int) -> list[NavigationStatus]:
-        with self.lock:
-            return [s for s in self.status if s.goal_id == goal_id]
-
-    def by_stamp(self, sec: int) -> list[NavigationStatus]:
-        with self.lock:
-            return [s for s in self.status if s.goal_stamp.sec == sec]
-
-    def last_state(self, sec: int) -> str:
-        s = self.by_stamp(sec)
-        return s[-1].state if s else ""
-
-    def pose(self) -> tuple[float, float, float]:
-        with self.lock:
-            return self.truth[-1][1:]
-
-    def close(self) -> None:
-        for s in self.subs:
-            s.undeclare()
-
-
 @dataclass
 class Nav:
     b: SimBackend
     robot: Robot
-    w: Watch
+    w: NavWatch
     endpoint: str
 
 
@@ -115,7 +62,7 @@ def nav(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Nav]:
     b.on_cycle(contacts)
     try:
         with connect(locator(port), timeout=30) as robot:
-            watch = Watch(robot)
+            watch = NavWatch(robot)
             assert sim_until(b, lambda: bool(watch.truth), 5.0)
             yield Nav(b, robot, watch, locator(port))
             watch.close()
@@ -139,7 +86,7 @@ def send_goal(robot: Robot, x: float, y: float, yaw: float, sec: int, frame: str
     )
 
 
-def wait_state(w: Watch, sec: int, states: set[str], timeout: float = 60.0) -> NavigationStatus:
+def wait_state(w: NavWatch, sec: int, states: set[str], timeout: float = 60.0) -> NavigationStatus:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         s = w.by_stamp(sec)
@@ -151,7 +98,7 @@ def wait_state(w: Watch, sec: int, states: set[str], timeout: float = 60.0) -> N
     )
 
 
-def still(w: Watch) -> bool:
+def still(w: NavWatch) -> bool:
     """The base moved less than 3 mm over the last 20 ground-truth samples (0.4 s)."""
     with w.lock:
         a, c = w.truth[-20], w.truth[-1]
