@@ -18,7 +18,7 @@ from typing import Final
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
 
-from .mcapfile import Scan, metadata_by_scan, scan, summary
+from .mcapfile import Scan, collect, metadata_by_scan, scan, summary
 
 _REORDER_NS: Final = 2_000_000_000  # messages are at most this much out of order in a file
 
@@ -136,18 +136,7 @@ def ordered_messages(info: FileInfo, state: Scan) -> Iterator[tuple[Channel, Mes
     """The file's messages in log-time order; stops cleanly at damage (``state``)."""
     if info.indexed:
         with info.path.open("rb") as f:
-            reader = make_reader(f)
-            try:
-                for sch, ch, m in reader.iter_messages(log_time_order=True):
-                    if ch.id not in state.channels:
-                        state.channels[ch.id] = ch
-                        if sch is not None:
-                            state.schemas[sch.id] = sch
-                    state.messages += 1
-                    yield ch, m
-            except Exception as e:
-                state.complete = False
-                state.problem = f"{type(e).__name__}: {e}"
+            yield from collect(make_reader(f).iter_messages(log_time_order=True), state)
         return
     # no index: the file is in arrival order, near enough; a heap puts it right
     heap: list[tuple[int, int, Channel, Message]] = []

@@ -224,17 +224,26 @@ def scan(path: Path, scan_state: Scan) -> Iterator[tuple[Channel, Message]]:
     check_magic(path)
     with path.open("rb") as f:
         reader = NonSeekingReader(f, validate_crcs=True)
-        try:
-            for schema, channel, message in reader.iter_messages(log_time_order=False):
-                if channel.id not in scan_state.channels:
-                    scan_state.channels[channel.id] = channel
-                    if schema is not None:
-                        scan_state.schemas[schema.id] = schema
-                scan_state.messages += 1
-                yield channel, message
-        except Exception as e:  # the reader raises struct.error, zstd errors, McapError
-            scan_state.complete = False
-            scan_state.problem = _describe(e)
+        yield from collect(reader.iter_messages(log_time_order=False), scan_state)
+
+
+def collect(
+    messages: Iterator[tuple[Schema | None, Channel, Message]], state: Scan
+) -> Iterator[tuple[Channel, Message]]:
+    """A reader's messages as (channel, message), noting in ``state`` the channels and
+    schemas seen and the count; damage ends them with ``state.complete = False`` and
+    the problem said."""
+    try:
+        for schema, channel, message in messages:
+            if channel.id not in state.channels:
+                state.channels[channel.id] = channel
+                if schema is not None:
+                    state.schemas[schema.id] = schema
+            state.messages += 1
+            yield channel, message
+    except Exception as e:  # the readers raise struct.error, zstd errors, McapError
+        state.complete = False
+        state.problem = _describe(e)
 
 
 def summary(path: Path) -> tuple[Summary | None, dict[str, dict[str, str]]]:
