@@ -26,6 +26,7 @@ check: lint typecheck test
 
 docs:
 	$(PY) docs/rulings.py
+	$(PY) -m tests.document
 	$(PY) -m schemas.docs > docs/interface.md
 	$(PY) -m gateway.ros2.idl ros2
 	rm -rf docs/schema && $(PY) -m cli.main schema --all --out docs/schema

@@ -7,12 +7,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import schemas as S
 from schemas import docs
 
+from . import document
 from .conftest import ROOT
-
-SPEC = ROOT.parent / "shared" / "spec" / "interface-v0.4.0.zh.txt"
 
 
 def test_counts() -> None:
@@ -48,10 +49,39 @@ def test_twins_only_in_sections_1_to_3() -> None:
         assert bool(e.twin) == (e.section[0] in "123"), e.name
 
 
+def test_the_catalog_is_the_documents() -> None:
+    """Every endpoint of the document, as the repository's transcription of it lists it
+    (tests/document.py), is in the catalog with the same twin, kind, section and type."""
+    facts = document.stored()
+    ours = {e.name: e for e in S.ENDPOINTS if not e.extra}
+    assert [f["name"] for f in facts] == list(ours)
+    for f in facts:
+        e = ours[f["name"]]
+        assert (e.twin, e.kind, e.section) == (f["twin"], f["kind"], f["section"]), f
+        if f["type"]:  # the document names a type (some rows give only the fields)
+            assert e.type.rsplit("/", 1)[-1] == f["type"], (e.name, e.type, f["type"])
+
+
+def _spec() -> Path:
+    found = document.spec_dir()
+    if found is None:
+        pytest.skip(document.not_found())
+    return found
+
+
+def test_the_transcription_is_the_catalog_pages() -> None:
+    """Cross-check, where the document is found: the stored facts are what the catalog
+    page says today (`python -m tests.document` rewrites them)."""
+    page = (_spec() / document.CATALOG).read_text(encoding="utf-8")
+    assert document.transcribe(page) == document.stored(), (
+        "tests/data/document_endpoints.json is stale: run `python -m tests.document`"
+    )
+
+
 def test_every_name_is_in_the_original_document() -> None:
-    if not SPEC.exists():  # the spec sits beside the repository in every checkout
-        raise AssertionError(f"{SPEC} is missing")
-    text = SPEC.read_text(encoding="utf-8")
+    """Cross-check, where the document is found: every name (twins included) is in the
+    Chinese original."""
+    text = (_spec() / document.ORIGINAL).read_text(encoding="utf-8")
     for n in S.all_names():
         assert n in text, n
 

@@ -9,6 +9,7 @@ from types import ModuleType
 
 import pytest
 
+from . import document
 from .conftest import ROOT
 
 CITED = re.compile(r"\b[Rr]ulings? (\d+)")
@@ -23,13 +24,10 @@ def _generator() -> ModuleType:
 
 
 def _catalog() -> Path:
-    # the project's checkout sits beside shared/ (CI lays a copy there too); a git
-    # worktree of it one level further down
-    for base in (ROOT.parent, ROOT.parent.parent):
-        p = base / "shared" / "spec" / "CATALOG.md"
-        if p.is_file():
-            return p
-    pytest.skip("shared/spec/CATALOG.md is not beside this checkout")
+    found = document.spec_dir()
+    if found is None:
+        pytest.skip(document.not_found("docs/rulings.md"))
+    return found / document.CATALOG
 
 
 def test_rulings_page_matches_the_catalog() -> None:
