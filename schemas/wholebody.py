@@ -40,6 +40,8 @@ MoveType = Literal[
     "MoveJoint", "MoveLine", "StartJointStreaming", "StartEEPoseStreaming", "StopMove"
 ]
 MotionGroup = Literal["Primary", "Secondary", "BothArms", "Torso", "WholeBody"]
+#: A goal's group: empty only for StopMove, the whole robot (ruling 24)
+GoalGroup = Literal["Primary", "Secondary", "BothArms", "Torso", "WholeBody", ""]
 PROPERTY_TYPES: Final = get_args(PropertyType)
 
 
@@ -213,17 +215,24 @@ class MoveRobot_Goal(Strict):
       14 values (left pose then right) for BothArms, torso [x, z, ry] (m, m, rad) for Torso.
     * StartJointStreaming (any group) / StartEEPoseStreaming (Primary, Secondary,
       BothArms): empty, the stream carries the targets.
-    * StopMove: empty; stops the current motion and drops the queue.
+    * StopMove: empty; stops the whole robot: the current motion and the queue. Its
+      ``motion_group`` may be empty or left out (ruling 24); a group changes nothing.
     """
 
     type: MoveType
-    motion_group: MotionGroup
+    motion_group: GoalGroup = ""
     target: list[float] = msgspec.field(default_factory=list)
 
     def __post_init__(self) -> None:
         check_enum("type", self.type, MOVE_TYPES)
-        check_enum("motion_group", self.motion_group, GROUP_NAMES)
         t, g = self.type, self.motion_group
+        if g == "" and t != "StopMove":  # ROS's default goal leaves it empty (ruling 24)
+            options = ", ".join(repr(a) for a in GROUP_NAMES)
+            raise CommandError(
+                "missing_field", f"is required for {t}: one of {options}", "motion_group"
+            )
+        if g != "":
+            check_enum("motion_group", g, GROUP_NAMES)
         if t == "MoveJoint":
             n = len(MOTION_GROUPS[g])
             check_length("target", self.target, (n,), f"MoveJoint on {g}")

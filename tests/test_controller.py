@@ -259,14 +259,17 @@ def test_sleep_disables_the_motors_and_wake_holds(rig: Rig) -> None:
 
 
 def test_a_property_takes_an_id_but_never_moves_the_motion_ids(rig: Rig) -> None:
-    """Ruling 23: latest_queued/finished/errordrop describe move_robot goals only."""
+    """Ruling 23: latest_queued/finished/errordrop describe move_robot goals only; ruling
+    25: a refused property takes no id."""
     ms = [rig.goal("MoveJoint", target=left({0: d})) for d in (0.2, 0.0)]
     rig.run(50)
     before = rig.ctl.take_snapshot(*rig.plant.read())
     rid, ok, _ = rig.prop("SpeedRatio", "0.9")
     assert ok and rid == ms[-1].request_id + 1  # one counter (ruling 6)
     rid_bad, ok_bad, _ = rig.prop("TcpPrimary", "0, 0, 0.1, 1, 0, 0, 0")  # busy: refused
-    assert not ok_bad and rid_bad == rid + 1
+    assert not ok_bad and rid_bad == 0  # a refusal takes no id (ruling 25)
+    rid_next, ok_next, _ = rig.prop("SpeedRatio", "0.8")
+    assert ok_next and rid_next == rid + 1
     after = rig.ctl.take_snapshot(*rig.plant.read())
     for f in ("latest_queued_id", "latest_finished_id", "latest_errordrop_id"):
         assert getattr(after, f) == getattr(before, f), f

@@ -27,10 +27,18 @@ CASES: list[tuple[str, type, dict, str, str, str]] = [
     (
         "missing field",
         S.MoveRobot_Goal,
-        {"type": "StopMove"},
+        {"type": "MoveJoint", "target": [0.0] * 7},
         "motion_group",
         "missing_field",
-        "required",
+        "required for MoveJoint",
+    ),
+    (
+        "empty group (ROS's default goal)",
+        S.MoveRobot_Goal,
+        {"type": "MoveLine", "motion_group": "", "target": POSE},
+        "motion_group",
+        "missing_field",
+        "required for MoveLine",
     ),
     (
         "wrong type",
@@ -573,6 +581,15 @@ def test_malformed_payload() -> None:
 def test_python_construction_checks_too() -> None:
     with pytest.raises(S.CommandError, match="target: MoveJoint on Torso needs 3 values"):
         S.MoveRobot_Goal(type="MoveJoint", motion_group="Torso", target=[0.0])
+
+
+@pytest.mark.parametrize(
+    "payload", [{"type": "StopMove"}, {"type": "StopMove", "motion_group": ""}]
+)
+def test_stop_move_needs_no_group(payload: dict) -> None:
+    """Ruling 24: StopMove stops the whole robot; over ROS its group is "" by default."""
+    goal = CODEC.decode(msgspec.json.encode(payload), S.MoveRobot_Goal, "json")
+    assert (goal.type, goal.motion_group, goal.target) == ("StopMove", "", [])
 
 
 def test_property_values_parse() -> None:

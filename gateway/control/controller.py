@@ -141,7 +141,7 @@ class Controller:
         goals = self.goals
         if goal.type == "StopMove":
             rid = ticket.request_id if ticket is not None else goals.reserve(False).request_id
-            m = Motion(rid, goal.motion_group)
+            m = Motion(rid, goal.motion_group or "WholeBody")  # the whole robot (ruling 24)
             m.kind = "StopMove"
             goals.drop_reserved("dropped by StopMove")
             with goals.lock:
@@ -163,14 +163,15 @@ class Controller:
 
     def set_property(self, prop: str, value: Any) -> tuple[int, bool, str]:
         """Apply a SetProperty whose value ``parse_property`` checked; returns
-        (request_id, success, message)."""
-        rid = self.next_id()  # the shared counter (ruling 6) ...
+        (request_id, success, message). A refusal takes no id (request_id 0, ruling 25),
+        so that a ROS client, whose SetProperty has only ``request_id``, tells it from
+        success; an accepted request takes the shared counter's next (ruling 6)."""
         try:
             msg = apply_property(self, prop, value)
         except CommandError as e:
-            return rid, False, str(e)
-        # ... but the state's latest_* ids describe motions only (ruling 23)
-        return rid, True, msg
+            return 0, False, str(e)
+        # the state's latest_* ids describe motions only (ruling 23)
+        return self.next_id(), True, msg
 
     def planning_kin(self) -> Kinematics:
         """The kinematics for the calling thread: Pinocchio's data is per thread, the
