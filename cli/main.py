@@ -15,6 +15,7 @@ import sys
 from . import (
     action_cmd,
     catalog_cmds,
+    check,
     client_cmds,
     completion,
     doctor,
@@ -47,6 +48,7 @@ MODULES = (
     action_cmd,
     ros2_cmds,
     doctor,
+    check,
     top,
     teleop,
     record,

@@ -1,0 +1,230 @@
+"""``rgw check``, the conformance suite, as an owner runs it: a subprocess against a
+gateway in a subprocess (its own free port and state directory).
+
+Against ``rgw sim`` every check passes, with motion and the base, under both names
+profiles (the SDK maps the names, so the suite is the same); the JUnit file parses with
+the counts of the JSON report. Against a gateway without a robot (``--backend none``)
+and a read-only one, the motion checks fail saying why and the exit status is 1. The
+sim runs at ``--speed 3`` (the checks measure in the robot's time) without cameras
+(rendering 13 image topics three times faster than real time is more than two shared
+cores do; their checks are skipped as unavailable, and say so).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import msgspec
+import pytest
+
+from gateway.client import connect
+from gateway.client.connection import query_info
+from schemas import ENDPOINTS, MoveRobot_Goal
+
+from .conftest import ROOT, GatewayProcess, free_port, locator
+
+#: A run of the whole suite with motion takes about 15 s on a quiet machine; the bound
+#: is for a machine shared by many.
+RUN_TIMEOUT = 300
+
+
+def _stop_without_group_accepted() -> bool:
+    """Whether this tree's schemas accept StopMove with no motion group (ruling 24)."""
+    try:
+        msgspec.convert({"type": "StopMove"}, MoveRobot_Goal)
+    except msgspec.ValidationError:
+        return False
+    return True
+
+
+#: Checks that fail on this tree for a reason another change removes, with the reason.
+#: Each is tolerated only while the reason holds, so the test tightens by itself.
+EXPECTED_FAIL: dict[str, str] = (
+    {}
+    if _stop_without_group_accepted()
+    else {"wholebody.stop_without_group": "ruling 24 is not implemented yet (issue 22)"}
+)
+
+
+def rgw_check(
+    loc: str, *args: str, timeout: float = RUN_TIMEOUT
+) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "cli.main", "check", "-e", loc, *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def report(loc: str, *args: str) -> tuple[int, dict[str, Any]]:
+    r = rgw_check(loc, "--json", *args)
+    assert r.stdout, r.stderr
+    return r.returncode, json.loads(r.stdout)
+
+
+def by_status(rep: dict[str, Any], status: str) -> dict[str, str]:
+    return {c["name"]: c["detail"] for c in rep["checks"] if c["status"] == status}
+
+
+def camera_off(detail: str) -> bool:
+    return "unavailable" in detail and ("camera" in detail or "/orbbec" in detail)
+
+
+@pytest.fixture(scope="module", params=["sim", "plain"])
+def sim(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[GatewayProcess]:
+    gp = GatewayProcess(
+        free_port(),
+        tmp_path_factory.mktemp(f"check-{request.param}"),
+        "--speed", "3", "--names", request.param, "--no-cameras",
+        command="sim",
+    )  # fmt: skip
+    try:
+        gp.wait_ready()
+        localized(gp)
+        yield gp
+    finally:
+        gp.stop()
+
+
+def localized(gp: GatewayProcess, timeout: float = 120.0) -> None:
+    """Wait until the sim's start-up has localized the robot (its navigation stack
+    starts after the gateway answers): the state an owner checks a robot in."""
+    with connect(gp.locator, timeout=30) as robot:
+        deadline = time.monotonic() + timeout
+        info = robot.info
+        while not any(e.available for e in info.endpoints if e.name == "/feedback/chassis_pose"):
+            assert time.monotonic() < deadline, "the sim never localized"
+            time.sleep(0.2)
+            info = query_info(robot.node, 10)
+
+
+@pytest.mark.timeout(2 * RUN_TIMEOUT)
+def test_every_check_passes_against_the_sim(sim: GatewayProcess, tmp_path: Path) -> None:
+    junit = tmp_path / "check.xml"
+    code, rep = report(sim.locator, "--allow-motion", "--allow-base", "--junit", str(junit))
+    failed = by_status(rep, "fail")
+    assert failed.keys() == EXPECTED_FAIL.keys(), failed
+    assert code == (1 if failed else 0)
+    skipped = by_status(rep, "skip")
+    assert all(camera_off(d) for d in skipped.values()), skipped
+    # the motion checks ran: every part moved and came back
+    passed = by_status(rep, "pass")
+    for name in ("joints.neck", "joints.waist", "wholebody.move_primary", "wholebody.move_torso",
+                 "wholebody.line_secondary", "wholebody.stop_move", "wholebody.stream",
+                 "hands.move_left", "hands.move_right", "base.drive", "base.watchdog"):  # fmt: skip
+        assert name in passed, name
+    assert "back" in passed["base.drive"] and "at rest" in passed["base.watchdog"]
+    assert rep["names"] in ("sim", "plain") and rep["backend"] == "mujoco"
+    # the JUnit file says the same
+    suite = ET.parse(junit).getroot().find("testsuite")
+    assert suite is not None
+    assert int(suite.get("tests", -1)) == len(rep["checks"])
+    assert int(suite.get("failures", -1)) == len(failed)
+    assert int(suite.get("skipped", -1)) == len(skipped)
+    cases = {c.get("name"): c for c in suite.iter("testcase")}
+    assert cases.keys() == {c["name"] for c in rep["checks"]}
+    for name in failed:
+        f = cases[name].find("failure")
+        assert f is not None and f.get("message") == failed[name]
+
+
+@pytest.fixture(scope="module")
+def none_gateway(tmp_path_factory: pytest.TempPathFactory) -> Iterator[GatewayProcess]:
+    gp = GatewayProcess(free_port(), tmp_path_factory.mktemp("check-none"), "--backend", "none")
+    try:
+        gp.wait_ready()
+        yield gp
+    finally:
+        gp.stop()
+
+
+def test_without_a_robot_motion_fails_as_unavailable(none_gateway: GatewayProcess) -> None:
+    code, rep = report(none_gateway.locator, "--allow-motion", "--allow-base")
+    assert code == 1
+    rows = {c["name"]: c for c in rep["checks"]}
+    moving = [c for c in rep["checks"] if c["motion"] or c["base"]]
+    assert moving
+    for c in moving:
+        assert c["status"] in ("fail", "skip") and "unavailable" in c["detail"], c
+    assert all(c["status"] == "fail" for c in moving if c["base"])
+    # every endpoint answers: refusing bad input, or listed unavailable with the reason
+    endpoints = [c for c in rep["checks"] if c["name"].startswith("endpoints.")]
+    assert len(endpoints) == len(ENDPOINTS)
+    for c in endpoints:
+        assert c["status"] == "pass", c
+    assert "unavailable" in rows["endpoints./feedback/joint"]["detail"]
+    assert rows["gateway.size_first"]["status"] == "pass"
+
+
+def test_the_exit_status_and_the_table(none_gateway: GatewayProcess) -> None:
+    """Read-only against a gateway without a robot: nothing fails (what cannot be checked
+    is skipped, saying why); the table has one row per check."""
+    r = rgw_check(none_gateway.locator, "--only", "gateway", "--only", "joints")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "gateway.size_first" in r.stdout and "PASS" in r.stdout
+    assert "joints.neck" in r.stdout and "--allow-motion" in r.stdout
+    assert "checks:" in r.stdout.splitlines()[-1]
+
+
+def test_usage_and_no_gateway() -> None:
+    nothing = locator(free_port())
+    r = rgw_check(nothing, "--only", "no_such.check")
+    assert r.returncode == 2 and "select no check" in r.stderr
+    r = rgw_check(nothing, "--rate", "/feedback/joint=fast")
+    assert r.returncode == 2 and "NAME=HZ" in r.stderr
+    r = rgw_check(nothing)
+    assert r.returncode == 6 and "nothing listens" in r.stderr
+    r = rgw_check(nothing, "--list", "--only", "base")
+    assert r.returncode == 0
+    assert "base.drive [--allow-base]" in r.stdout and "base.odom" in r.stdout
+
+
+@pytest.fixture(scope="module")
+def read_only(tmp_path_factory: pytest.TempPathFactory) -> Iterator[GatewayProcess]:
+    gp = GatewayProcess(
+        free_port(),
+        tmp_path_factory.mktemp("check-ro"),
+        "--speed", "3", "--no-cameras", "--read-only", "--joint-rate", "100",
+        command="sim",
+    )  # fmt: skip
+    try:
+        gp.wait_ready()
+        yield gp
+    finally:
+        gp.stop()
+
+
+def test_a_read_only_gateway_fails_motion_clearly(read_only: GatewayProcess) -> None:
+    code, rep = report(
+        read_only.locator, "--allow-motion", "--allow-base",
+        "--only", "wholebody", "--only", "hands", "--only", "joints.neck", "--only", "base",
+    )  # fmt: skip
+    assert code == 1
+    for c in rep["checks"]:
+        if c["motion"] or c["base"]:
+            assert c["status"] == "fail" and c["detail"].startswith("read_only:"), c
+        else:  # refusals are checked before read_only: they still name the field
+            assert c["status"] == "pass", c
+
+
+def test_a_rate_below_the_nominal_one_fails(read_only: GatewayProcess) -> None:
+    """The sim runs /feedback/joint at 100 Hz: below the nominal 200 it fails; told the
+    robot's rate, it passes."""
+    code, rep = report(read_only.locator, "--only", "rates./feedback/joint")
+    assert code == 1
+    assert "100.0 Hz" in rep["checks"][0]["detail"], rep
+    code, rep = report(
+        read_only.locator, "--only", "rates./feedback/joint", "--rate", "/feedback/joint=100"
+    )
+    assert code == 0, rep
