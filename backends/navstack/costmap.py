@@ -136,7 +136,12 @@ class Costmap:
     # --- queries ----------------------------------------------------------------------
 
     def cell(self, x: float, y: float) -> tuple[int, int] | None:
-        """(row, col) of a point, None outside the map."""
+        """(row, col) of a point, None outside the map (and for a point that is no
+        number: an infinite or NaN coordinate, or one whose cell overflows)."""
+        u = (x - self.origin[0]) / self.resolution
+        v = (y - self.origin[1]) / self.resolution
+        if not (math.isfinite(u) and math.isfinite(v)):
+            return None
         c = math.floor((x - self.origin[0]) / self.resolution)
         r = math.floor((y - self.origin[1]) / self.resolution)
         h, w = self.shape

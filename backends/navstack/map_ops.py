@@ -94,10 +94,14 @@ class MapOps:
     # --- maps -------------------------------------------------------------------------
 
     def load_map(self, name: str) -> str:
+        """Load map ``name`` for localization: read and checked in the estimators'
+        process (:func:`.worker.load_map`), so no file, however large or hostile, costs
+        the control loop's interpreter anything."""
+        self.store.path(name)  # the name's rule, here, before anything else
         with self._lock:
             try:
-                grid = self.store.load(name)
-            except MapError as e:
+                grid = self._engine().call("load_map", str(self.store.folder), name)
+            except EngineError as e:
                 raise NavError(str(e)) from e
             self._set_loaded(name, grid)
             self._save_state()

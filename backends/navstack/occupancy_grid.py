@@ -15,6 +15,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
+from .map_limits import MAX_RESOLUTION, MAX_SIDE_M, MIN_RESOLUTION
 from .map_store import FREE, OCCUPIED, UNKNOWN, GridMap
 from .se2 import Pose2, transform
 
@@ -27,10 +28,13 @@ L_FREE_AT: Final = -0.6
 
 class OccupancyGrid:
     def __init__(self, resolution: float = 0.05, size: float = 40.0) -> None:
-        if not 0.005 <= resolution <= 1.0:
-            raise ValueError(f"resolution must be in [0.005, 1] m/cell, got {resolution}")
-        if not 2.0 <= size <= 200.0:
-            raise ValueError(f"size must be in [2, 200] m, got {size}")
+        if not MIN_RESOLUTION <= resolution <= MAX_RESOLUTION:
+            raise ValueError(
+                f"resolution must be in [{MIN_RESOLUTION}, {MAX_RESOLUTION}] m/cell, "
+                f"got {resolution}"
+            )
+        if not 2.0 <= size <= MAX_SIDE_M + 1e-9:
+            raise ValueError(f"size must be in [2, {MAX_SIDE_M:g}] m, got {size}")
         self.resolution = resolution
         self.n = math.ceil(size / resolution)
         self.origin = (-self.n * resolution / 2, -self.n * resolution / 2)

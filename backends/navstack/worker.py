@@ -24,6 +24,7 @@ import threading
 import time
 from collections.abc import Callable
 from multiprocessing.connection import Connection
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,6 +36,17 @@ MAP_PERIOD_S = 1.0
 
 class EngineError(Exception):
     """The estimators refused a command or are gone; the message says why."""
+
+
+def load_map(folder: str, name: str) -> Any:
+    """The map ``name`` of ``folder``, read and checked here, in the estimators' process:
+    parsing a hostile file costs this process's time, never the control loop's."""
+    from .map_store import MapError, MapStore
+
+    try:
+        return MapStore(Path(folder), tidy=False).load(name)
+    except MapError as e:
+        raise EngineError(str(e)) from e
 
 
 def _child(inbox: Connection, outbox: Connection) -> None:
@@ -83,11 +95,15 @@ def _child(inbox: Connection, outbox: Connection) -> None:
             elif kind == "call":
                 _, cid, method, args = m
                 try:
-                    if method.startswith("nav_"):
+                    if method == "load_map":
+                        result = load_map(*args)
+                    elif method.startswith("nav_"):
                         result = getattr(nav, method)(eng, *args)
                     else:
                         result = getattr(eng, method)(*args)
                     outbox.send(("reply", cid, True, result))
+                except EngineError as e:
+                    outbox.send(("reply", cid, False, str(e)))
                 except Exception as e:
                     outbox.send(("reply", cid, False, f"{type(e).__name__}: {e}"))
             elif kind == "quit":
