@@ -311,7 +311,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     )
     print(
         f"played {stats.messages:,} messages on {len(stats.per_topic)} topics, "
-        f"{stats.position:.1f} s of the recording{skipped}",
+        f"{stats.position:.1f} s of the recording{skipped}{stats.skipped_text()}",
         file=sys.stderr,
     )
     if not stats.complete:

@@ -15,10 +15,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
 
-from mcap.reader import make_reader
 from mcap.records import Channel, Message
 
-from .mcapfile import Scan, collect, metadata_by_scan, scan, summary
+from .mcapfile import Scan, metadata_by_scan, scan, summary
 
 _REORDER_NS: Final = 2_000_000_000  # messages are at most this much out of order in a file
 
@@ -133,12 +132,11 @@ def file_info(path: str | Path) -> FileInfo:
 
 
 def ordered_messages(info: FileInfo, state: Scan) -> Iterator[tuple[Channel, Message]]:
-    """The file's messages in log-time order; stops cleanly at damage (``state``)."""
-    if info.indexed:
-        with info.path.open("rb") as f:
-            yield from collect(make_reader(f).iter_messages(log_time_order=True), state)
-        return
-    # no index: the file is in arrival order, near enough; a heap puts it right
+    """The file's messages in log-time order; stops cleanly at damage (``state``).
+
+    Read front to back whether or not the file has an index (the recorder writes in
+    arrival order, near enough; a heap puts it right): this reader checks each chunk's
+    size before inflating it, which the ``mcap`` library's indexed reader does not."""
     heap: list[tuple[int, int, Channel, Message]] = []
     seq = itertools.count()
     for ch, m in scan(info.path, state):

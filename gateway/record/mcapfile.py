@@ -23,12 +23,20 @@ from typing import Any, Final
 
 from mcap.data_stream import RecordBuilder
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
-from mcap.records import Channel, DataEnd, Footer, Message, Schema
+from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.summary import Summary
 from mcap.writer import CompressionType, Writer
 
 MAGIC: Final = b"\x89MCAP0\r\n"
+#: The largest message a recording holds: the recorder drops a larger one (counted), a
+#: reader skips it (counted) without decoding it.
+MAX_MESSAGE_BYTES: Final = 64 << 20
+#: The largest chunk a reader inflates, checked against the chunk's declared size before
+#: anything is decompressed and enforced while decompressing: the recorder's chunks are
+#: ``chunk_size`` (64 MiB) plus at most one message.
+MAX_CHUNK_BYTES: Final = (64 << 20) + MAX_MESSAGE_BYTES
 #: errno values that mean "no room left": a full disk, a quota, a file size limit
 NO_SPACE: Final = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
 
@@ -196,6 +204,7 @@ class Scan:
     messages: int = 0
     complete: bool = True
     problem: str = ""
+    too_large: int = 0  # messages over MAX_MESSAGE_BYTES, skipped
     channels: dict[int, Channel] = field(default_factory=dict)
     schemas: dict[int, Schema] = field(default_factory=dict)
 
@@ -218,13 +227,84 @@ def check_magic(path: Path) -> None:
         raise NotMcap(f"{path} is not an MCAP file (it does not start with the MCAP magic)")
 
 
+class TooLarge(McapError):
+    """A chunk or record over the reader's limit (a decompression bomb, say)."""
+
+
+def _inflate(chunk: Chunk) -> Chunk:
+    """``chunk`` uncompressed, refused when it says or turns out to be larger than
+    ``MAX_CHUNK_BYTES``: the declared size is checked first, and decompression stops at
+    the limit whatever the compressed frame claims."""
+    if chunk.uncompressed_size > MAX_CHUNK_BYTES:
+        raise TooLarge(
+            f"a chunk of {chunk.uncompressed_size:,} bytes uncompressed, over the "
+            f"{MAX_CHUNK_BYTES:,} a recording holds"
+        )
+    if chunk.compression == "":
+        data = chunk.data
+    elif chunk.compression == "zstd":
+        import zstandard
+
+        reader = zstandard.ZstdDecompressor().stream_reader(chunk.data)
+        parts, n = [], 0
+        while n <= chunk.uncompressed_size:
+            part = reader.read(1 << 20)
+            if not part:
+                break
+            parts.append(part)
+            n += len(part)
+        data = b"".join(parts)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(
+            chunk.data, max_length=chunk.uncompressed_size + 1
+        )
+    else:
+        raise McapError(f"a chunk compressed with {chunk.compression!r}, which is not read")
+    if len(data) != chunk.uncompressed_size:
+        raise McapError(
+            f"a chunk holds {len(data):,} bytes uncompressed, not the "
+            f"{chunk.uncompressed_size:,} it declares"
+        )
+    return Chunk(
+        compression="",
+        data=data,
+        message_end_time=chunk.message_end_time,
+        message_start_time=chunk.message_start_time,
+        uncompressed_crc=chunk.uncompressed_crc,
+        uncompressed_size=chunk.uncompressed_size,
+    )
+
+
+def _messages(f: Any) -> Iterator[tuple[Schema | None, Channel, Message]]:
+    """A file's messages in file order, each chunk's size checked before it is
+    inflated (the ``mcap`` library's readers trust the sizes a file declares)."""
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    reader = StreamReader(
+        f, emit_chunks=True, validate_crcs=True, record_size_limit=MAX_CHUNK_BYTES
+    )
+    for record in reader.records:
+        inner = breakup_chunk(_inflate(record), True) if isinstance(record, Chunk) else [record]
+        for r in inner:
+            if isinstance(r, Schema):
+                schemas[r.id] = r
+            elif isinstance(r, Channel):
+                channels[r.id] = r
+            elif isinstance(r, Message):
+                ch = channels.get(r.channel_id)
+                if ch is None:
+                    raise McapError(f"a message on channel {r.channel_id}, which is not defined")
+                yield schemas.get(ch.schema_id), ch, r
+
+
 def scan(path: Path, scan_state: Scan) -> Iterator[tuple[Channel, Message]]:
     """Every message in file order; stops (``scan_state.complete = False``) where the
-    file is cut short or corrupt."""
+    file is cut short, corrupt or over the size limits."""
     check_magic(path)
     with path.open("rb") as f:
-        reader = NonSeekingReader(f, validate_crcs=True)
-        yield from collect(reader.iter_messages(log_time_order=False), scan_state)
+        yield from collect(_messages(f), scan_state)
 
 
 def collect(
@@ -232,13 +312,16 @@ def collect(
 ) -> Iterator[tuple[Channel, Message]]:
     """A reader's messages as (channel, message), noting in ``state`` the channels and
     schemas seen and the count; damage ends them with ``state.complete = False`` and
-    the problem said."""
+    the problem said. A message over ``MAX_MESSAGE_BYTES`` is skipped (counted)."""
     try:
         for schema, channel, message in messages:
             if channel.id not in state.channels:
                 state.channels[channel.id] = channel
                 if schema is not None:
                     state.schemas[schema.id] = schema
+            if len(message.data) > MAX_MESSAGE_BYTES:
+                state.too_large += 1
+                continue
             state.messages += 1
             yield channel, message
     except Exception as e:  # the readers raise struct.error, zstd errors, McapError
@@ -266,12 +349,14 @@ def summary(path: Path) -> tuple[Summary | None, dict[str, dict[str, str]]]:
 
 
 def metadata_by_scan(path: Path) -> dict[str, dict[str, str]]:
-    """Metadata records read front to back (for files without a summary)."""
+    """Metadata records read front to back (for files without a summary), chunks
+    passed over unopened."""
     out: dict[str, dict[str, str]] = {}
     with path.open("rb") as f:
         try:
-            for m in NonSeekingReader(f).iter_metadata():
-                out[m.name] = dict(m.metadata)
+            for r in StreamReader(f, emit_chunks=True, record_size_limit=MAX_CHUNK_BYTES).records:
+                if isinstance(r, Metadata):
+                    out[r.name] = dict(r.metadata)
         except Exception:
             pass
     return out

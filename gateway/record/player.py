@@ -51,15 +51,47 @@ from .mcapfile import Scan
 __all__ = ["DEFAULT_NAMESPACE", "FileInfo", "PlayStats", "Player", "Refused", "file_info"]
 
 DEFAULT_NAMESPACE: Final = "replay"
+DESCRIPTION_TOPIC: Final = "/robot_description"
 
 
 class Refused(RuntimeError):
     """The replay would publish over a live robot, or has nothing to publish."""
 
 
+#: What the catalog lists as command topics (a robot subscribes to them): the only
+#: topics ``commands=True`` sends to a live robot, whatever a file says its channels are.
+COMMAND_TOPICS: Final = frozenset(n for n, e in BY_NAME.items() if e.kind == "sub")
+#: Characters a replayed key never holds: Zenoh's wildcards and selector syntax.
+_KEY_FORBIDDEN: Final = frozenset("*$?#")
+
+
+class BadKey(ValueError):
+    """A channel's topic is no key a replay may publish on; the message says why."""
+
+
+def replay_key(topic: str) -> str:
+    """The key (without namespace) a channel of ``topic`` is published on: its name
+    without the leading slash, refused when it is no plain key expression (empty chunks,
+    wildcards, selector characters)."""
+    key = topic[1:] if topic.startswith("/") else topic
+    bad = sorted(set(key) & _KEY_FORBIDDEN)
+    if not key or key.endswith("/") or key.startswith("/") or "//" in key:
+        raise BadKey(f"topic {topic!r} is no key: empty, or with an empty chunk")
+    if bad:
+        raise BadKey(f"topic {topic!r} holds {''.join(bad)!r}: wildcards are never replayed")
+    if any(c.isspace() or ord(c) < 0x20 for c in key):
+        raise BadKey(f"topic {topic!r} holds white space or control characters")
+    try:
+        zenoh.KeyExpr(key)
+    except Exception as e:
+        raise BadKey(f"topic {topic!r} is no valid key expression: {e}") from None
+    return key
+
+
 @dataclass
 class Track:
-    """One channel of the file, as the player publishes it."""
+    """One channel of the file, as the player publishes it. ``command``: the catalog
+    lists its topic as a command topic (the file's ``kind`` is not trusted for that)."""
 
     topic: str
     key: str
@@ -67,18 +99,24 @@ class Track:
     schema_name: str
     struct: type[msgspec.Struct] | None
     qos: str
+    command: bool = False
+    problem: str = ""  # why it is not played (a bad key)
 
     @property
     def is_command(self) -> bool:
-        return self.kind == "sub"
+        return self.command
 
 
 def track_of(ch: Channel, schema_name: str) -> Track:
     meta = dict(ch.metadata)
     kind = meta.get("kind", "pub")
     plain = meta.get("plain_name", "")
-    key = meta.get("key") or ch.topic.lstrip("/")
-    e = BY_NAME.get(plain)
+    try:
+        key, problem = replay_key(ch.topic), ""
+    except BadKey as bad:
+        key, problem = "", str(bad)
+    command = ch.topic in COMMAND_TOPICS
+    e = BY_NAME.get(ch.topic) or BY_NAME.get(plain)
     struct: type[msgspec.Struct] | None = None
     if kind in ("pub", "sub") and e is not None:
         struct = message_type(e)
@@ -92,8 +130,12 @@ def track_of(ch: Channel, schema_name: str) -> Track:
         struct = Event
     elif kind == "tf":
         struct = TFMessage
-    qos = meta.get("qos") or ("command" if kind == "sub" else "state")
-    return Track(ch.topic, key, kind, schema_name, struct, qos)
+    if command and e is not None:  # a command's type is the catalog's, not the file's
+        struct = message_type(BY_NAME[ch.topic])
+    qos = meta.get("qos") or ("command" if command else "state")
+    if qos not in QOS:
+        qos = "command" if command else "state"
+    return Track(ch.topic, key, kind, schema_name, struct, qos, command, problem)
 
 
 @dataclass
@@ -101,9 +143,25 @@ class PlayStats:
     messages: int = 0
     position: float = 0.0  # recorded seconds played
     skipped_commands: int = 0
+    undecodable: int = 0  # messages whose body is not the JSON it should be: skipped
+    bad_keys: int = 0  # messages on channels whose topic is no plain key: skipped
+    too_large: int = 0  # messages over the reader's limit: skipped
     complete: bool = True
     problem: str = ""
     per_topic: dict[str, int] = field(default_factory=dict)
+
+    def skipped_text(self) -> str:
+        """What was skipped for being unfit to publish, in words ("" when nothing)."""
+        parts = [
+            f"{n:,} {what}"
+            for n, what in (
+                (self.undecodable, "messages whose body is not JSON"),
+                (self.bad_keys, "messages on topics that are no plain key"),
+                (self.too_large, "messages over the size limit"),
+            )
+            if n
+        ]
+        return f"; skipped {', '.join(parts)}" if parts else ""
 
 
 class Player:
@@ -140,6 +198,8 @@ class Player:
         self.on_progress = on_progress
         self.fmt: Format = node.output_format
         self.live_robot = ""
+        #: a live robot's own command topics (its ``_gateway/info``), when it is the target
+        self.live_commands: frozenset[str] = frozenset()
         self._pubs: dict[int, Any] = {}
         self._tracks: dict[int, Track] = {}
         self._clock_pub: Any = None
@@ -157,14 +217,17 @@ class Player:
         if not alive:
             return
         what = "a gateway"
+        served: frozenset[str] = frozenset()
         try:
             gi = self.node.query(gateway_key("info", ns), GatewayInfo, timeout=2.0)
             what = "another replay" if gi.backend == "replay" else f"a live robot ({gi.backend})"
+            served = frozenset(e.name for e in gi.endpoints if e.kind == "sub")
         except Exception:
             pass
         where = f"namespace {ns!r}" if ns else "the root namespace"
         if self.commands and what.startswith("a live robot"):
             self.live_robot = what
+            self.live_commands = served & COMMAND_TOPICS
             return
         raise Refused(
             f"{what} is serving {where}: a replay never publishes over a robot's state; "
@@ -236,7 +299,12 @@ class Player:
         self._tracks[ch.id] = t
         return t
 
-    def _encode(self, t: Track, data: bytes) -> bytes:
+    def _encode(self, t: Track, data: bytes) -> bytes | None:
+        """The body as the replay sends it; None when it is not JSON (skipped)."""
+        try:
+            obj = msgspec.json.decode(data)
+        except msgspec.DecodeError:
+            return None
         if self.fmt == "json":
             return data
         if t.struct is not None:
@@ -244,7 +312,7 @@ class Player:
                 return CODEC.encode(CODEC.decode(data, t.struct, "json"), "msgpack")
             except PayloadError:
                 pass  # a refused command, say: send what was sent
-        return msgspec.msgpack.encode(msgspec.json.decode(data))
+        return msgspec.msgpack.encode(obj)
 
     # --- playing -----------------------------------------------------------------------
 
@@ -270,14 +338,17 @@ class Player:
             t = self._tracks.get(ch.id) or self._prepare(ch, state)
             if self.topics is not None and t.topic not in self.topics:
                 continue
+            if t.problem:
+                stats.bad_keys += 1
+                continue
             if t.is_command and not self.commands:
                 stats.skipped_commands += 1
                 continue
-            if t.kind == "description":  # served as the gateway serves it, not published
+            if t.kind == "description" and t.topic == DESCRIPTION_TOPIC:  # served, not published
                 if not self.live_robot:
                     self._serve_description(m.data)
                 continue
-            if self.live_robot and not t.is_command:
+            if self.live_robot and t.topic not in self.live_commands:
                 continue
             if t0_log is None:
                 t0_log = m.log_time
@@ -302,7 +373,11 @@ class Player:
             if synth_clock and m.log_time - last_clock >= 10_000_000:
                 self._put_clock(m.log_time)
                 last_clock = m.log_time
-            pub.put(self._encode(t, m.data))
+            body = self._encode(t, m.data)
+            if body is None:
+                stats.undecodable += 1
+                continue
+            pub.put(body)
             stats.messages += 1
             stats.per_topic[t.topic] = stats.per_topic.get(t.topic, 0) + 1
             stats.position = pos / 1e9
@@ -312,6 +387,7 @@ class Player:
                     last_report = now
                     self.on_progress(stats)
         stats.complete, stats.problem = state.complete, state.problem
+        stats.too_large = state.too_large
         if self.on_progress is not None:
             self.on_progress(stats)
         return stats
@@ -321,9 +397,13 @@ class Player:
         for t, ti in self.info.topics.items():
             if self.topics is not None and t not in self.topics:
                 continue
-            if ti.kind == "sub" and not self.commands:
+            if t in COMMAND_TOPICS and not self.commands:
                 continue
-            out.append(Track(t, t.lstrip("/"), ti.kind, ti.schema_name, None, "state"))
+            try:
+                key = replay_key(t)
+            except BadKey:
+                continue
+            out.append(Track(t, key, ti.kind, ti.schema_name, None, "state", t in COMMAND_TOPICS))
         return out
 
     def _put_clock(self, t_ns: int) -> None:

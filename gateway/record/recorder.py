@@ -42,7 +42,7 @@ from schemas import GatewayInfo
 from ..transport.codec import format_of
 from ..transport.keys import gateway_key, key_of
 from .channels import DESCRIPTION, ChannelSpec
-from .mcapfile import DiskFull, RecordingFile
+from .mcapfile import MAX_MESSAGE_BYTES, DiskFull, RecordingFile
 
 log = logging.getLogger("robot_gateway.record")
 
@@ -306,7 +306,8 @@ class Recorder:
             payload = sample.payload.to_bytes()
             n = len(payload)
             with self._qlock:
-                if self._queued + n > self.max_queued_bytes:
+                # a message over what a reader accepts (mcapfile) is never written
+                if self._queued + n > self.max_queued_bytes or n > MAX_MESSAGE_BYTES:
                     self.stats.dropped += 1
                     return
                 self._queued += n
