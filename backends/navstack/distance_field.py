@@ -65,12 +65,13 @@ class DistanceField:
         w10, w11 = (1 - fu) * fv, fu * fv
 
         def interp(a: F64) -> F64:
-            return (
+            out: F64 = (
                 a[r0, c0] * w00
                 + a[r0, c0 + 1] * w01
                 + a[r0 + 1, c0] * w10
                 + a[r0 + 1, c0 + 1] * w11
             )
+            return out
 
         d = np.where(inside, interp(self.dist), self.max_distance)
         if not gradient:
