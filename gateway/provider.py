@@ -18,7 +18,7 @@ other way, so a hardware backend plugs in beside the simulator unchanged.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, Protocol, TypeAlias
 
@@ -102,6 +102,12 @@ class Provider:
     def available(self, name: str) -> bool:
         """Whether endpoint ``name`` can be used now (``_gateway/info``)."""
         return True
+
+    def rates(self) -> Mapping[str, float]:
+        """The nominal rates (Hz of the provider's clock) of the topics it publishes at
+        a fixed rate, by catalog name (``_gateway/info``'s ``rate``); a topic left out is
+        published on change, or its rate is not known. None by default."""
+        return {}
 
     def stop(self) -> None:
         pass

@@ -284,6 +284,9 @@ class Gateway:
     # --- info -----------------------------------------------------------------------
 
     def info(self) -> GatewayInfo:
+        rates: dict[str, float] = {}
+        for p in self.providers:
+            rates.update((n, hz) for n, hz in p.rates().items() if self.owner.get(n) is p)
         eps = [
             EndpointInfo(
                 name=n,
@@ -292,6 +295,7 @@ class Gateway:
                 type=e.type,
                 plain_name=e.name,
                 available=self._available(e.name),
+                rate=rates.get(e.name, 0.0) if e.kind == "pub" else 0.0,
             )
             for n, e in served(self.names)
         ]

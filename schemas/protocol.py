@@ -23,7 +23,7 @@ from .joints import JOINT_NAMES
 from .std import Header, Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.14"
+CONTRACT_VERSION: Final = "1.18"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -155,6 +155,9 @@ class EndpointInfo(Lenient):
     type: str = ""
     plain_name: str = ""
     available: bool = True
+    #: a topic's nominal rate, Hz of the gateway's clock (since 1.18); 0: published on
+    #: change, or the backend does not say
+    rate: float = 0.0
 
 
 class GatewayInfo(Lenient):

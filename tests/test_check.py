@@ -5,9 +5,11 @@ Against ``rgw sim`` every check passes, with motion and the base, under both nam
 profiles (the SDK maps the names, so the suite is the same); the JUnit file parses with
 the counts of the JSON report. Against a gateway without a robot (``--backend none``)
 and a read-only one, the motion checks fail saying why and the exit status is 1. The
-sim runs at ``--speed 3`` (the checks measure in the robot's time) without cameras
-(rendering 13 image topics three times faster than real time is more than two shared
-cores do; their checks are skipped as unavailable, and say so).
+sim runs at ``--speed 3`` (the checks measure in the robot's time); under the plain
+profile with its cameras small and slow (13 image topics at 15 Hz three times faster
+than real time is more rendering than two shared cores do; the gateway declares the
+rate it runs them at), under the sim profile without cameras (their checks are skipped
+as unavailable, and say so).
 """
 
 from __future__ import annotations
@@ -79,32 +81,40 @@ def camera_off(detail: str) -> bool:
     return "unavailable" in detail and ("camera" in detail or "/orbbec" in detail)
 
 
-@pytest.fixture(scope="module", params=["sim", "plain"])
+#: The sim's options under each names profile (see the module).
+PROFILES = {
+    "sim": ("--no-cameras",),
+    "plain": ("--camera", "all=64x48@2", "--camera", "resize=32x24"),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(PROFILES))
 def sim(
     request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[GatewayProcess]:
     gp = GatewayProcess(
         free_port(),
         tmp_path_factory.mktemp(f"check-{request.param}"),
-        "--speed", "3", "--names", request.param, "--no-cameras",
+        "--speed", "3", "--names", request.param, *PROFILES[request.param],
         command="sim",
     )  # fmt: skip
     try:
         gp.wait_ready()
-        localized(gp)
+        started(gp, cameras="--no-cameras" not in PROFILES[request.param])
         yield gp
     finally:
         gp.stop()
 
 
-def localized(gp: GatewayProcess, timeout: float = 120.0) -> None:
-    """Wait until the sim's start-up has localized the robot (its navigation stack
-    starts after the gateway answers): the state an owner checks a robot in."""
+def started(gp: GatewayProcess, cameras: bool, timeout: float = 120.0) -> None:
+    """Wait until the sim's start-up has localized the robot and (``cameras``) its
+    renderer runs: both start after the gateway answers; a robot is checked up."""
+    wanted = {"/feedback/chassis_pose", *(("/camera/left_eye",) if cameras else ())}
     with connect(gp.locator, timeout=30) as robot:
         deadline = time.monotonic() + timeout
         info = robot.info
-        while not any(e.available for e in info.endpoints if e.name == "/feedback/chassis_pose"):
-            assert time.monotonic() < deadline, "the sim never localized"
+        while not wanted <= {e.plain_name for e in info.endpoints if e.available}:
+            assert time.monotonic() < deadline, f"the sim never served {wanted}"
             time.sleep(0.2)
             info = query_info(robot.node, 10)
 
@@ -117,7 +127,11 @@ def test_every_check_passes_against_the_sim(sim: GatewayProcess, tmp_path: Path)
     assert failed.keys() == EXPECTED_FAIL.keys(), failed
     assert code == (1 if failed else 0)
     skipped = by_status(rep, "skip")
-    assert all(camera_off(d) for d in skipped.values()), skipped
+    if rep["names"] == "sim":
+        assert all(camera_off(d) for d in skipped.values()), skipped
+    else:  # every check ran, the cameras' included, at the rate the gateway declares
+        assert not skipped, skipped
+        assert "(declared 2)" in by_status(rep, "pass")["rates./camera/left_eye"]
     # the motion checks ran: every part moved and came back
     passed = by_status(rep, "pass")
     for name in ("joints.neck", "joints.waist", "wholebody.move_primary", "wholebody.move_torso",
@@ -200,6 +214,7 @@ def read_only(tmp_path_factory: pytest.TempPathFactory) -> Iterator[GatewayProce
     )  # fmt: skip
     try:
         gp.wait_ready()
+        started(gp, cameras=False)
         yield gp
     finally:
         gp.stop()
@@ -218,13 +233,19 @@ def test_a_read_only_gateway_fails_motion_clearly(read_only: GatewayProcess) -> 
             assert c["status"] == "pass", c
 
 
-def test_a_rate_below_the_nominal_one_fails(read_only: GatewayProcess) -> None:
-    """The sim runs /feedback/joint at 100 Hz: below the nominal 200 it fails; told the
-    robot's rate, it passes."""
+def test_rates_against_the_declared_ones(read_only: GatewayProcess) -> None:
+    """The sim runs /feedback/joint at 100 Hz and says so on _gateway/info: measured
+    against that, it passes; against the owner's 200 (``--rate``), it fails."""
+    with connect(read_only.locator, timeout=30) as robot:
+        declared = {e.plain_name: e.rate for e in robot.info.endpoints}
+    assert declared["/feedback/joint"] == 100.0
+    assert declared["/feedback/odom"] == 50.0 and declared["/imu/chassis/refined"] == 100.0
+    assert declared["/control/move_robot"] == 0.0 and declared["/control/cmd_vel"] == 0.0
     code, rep = report(read_only.locator, "--only", "rates./feedback/joint")
-    assert code == 1
-    assert "100.0 Hz" in rep["checks"][0]["detail"], rep
-    code, rep = report(
-        read_only.locator, "--only", "rates./feedback/joint", "--rate", "/feedback/joint=100"
-    )
     assert code == 0, rep
+    assert "100.0 Hz in robot time (declared 100)" in rep["checks"][0]["detail"]
+    code, rep = report(
+        read_only.locator, "--only", "rates./feedback/joint", "--rate", "/feedback/joint=200"
+    )
+    assert code == 1, rep
+    assert "below 70% of the --rate rate" in rep["checks"][0]["detail"]

@@ -131,6 +131,12 @@ class SimBackend(RobotCore):
             return self.cameras.running  # a dead renderer publishes nothing
         return super().available(name)
 
+    def rates(self) -> dict[str, float]:
+        out = {**super().rates(), **self.periphery.rates(self.robot.dt)}
+        if self.cameras is not None:
+            out.update(self.cameras.rates())
+        return out
+
     def stop(self) -> None:
         super().stop()  # the loop first: it feeds the cameras
         if self.cameras is not None:

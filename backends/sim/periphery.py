@@ -146,6 +146,20 @@ class Periphery:
         for g in self.grippers.values():
             g.update(dt)
 
+    def rates(self, dt: float) -> dict[str, float]:
+        """What ``publish`` publishes at a fixed rate, in Hz of the simulation's clock
+        (``dt``: the control period it is called at)."""
+        hz = {what: 1.0 / (every * dt) for what, every in EVERY.items()}
+        tools = {t.format(s): hz["tools"] for t, _ in TOOL_TOPICS.values() for s in SIDES}
+        return {
+            **tools,
+            "/feedback/odom": hz["chassis"],
+            "/feedback/omni_chassis_motors": hz["chassis"],
+            "/imu/chassis/refined": hz["imu"],
+            "/laser_scan/front": hz["scan"],
+            "/laser_scan/rear": hz["scan"],
+        }
+
     def publish(self, k: int, t: float, hub: Hub) -> None:
         stamp = Time.from_seconds(t)
         if k % EVERY["tools"] == 0:

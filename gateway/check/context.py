@@ -196,7 +196,7 @@ class Context:
 
     def sample(self, name: str) -> Sample:
         """The sample of topic ``name`` (plain or twin), taken once for all checks: every
-        available topic at once, for ``duration`` s of robot time (at least two messages
+        available topic at once, for ``duration`` s of robot time (at least three messages
         each, within ``timeout``)."""
         if self._samples is None:
             self._samples = self._take_samples()
@@ -218,7 +218,8 @@ class Context:
 
     def _sample_window(self, names: list[str], keep_all: bool) -> dict[str, Sample]:
         """Sample ``names`` at once until ``duration`` s of robot time have passed (by
-        the stamps of any of them) and each has two messages, or ``timeout``."""
+        the stamps of any of them) and each has three messages (a rate needs two
+        intervals), or ``timeout``."""
         out = {n: Sample(n, keep_all=keep_all) for n in names}
         subs = [self.robot.subscribe(n, self._locked(s.add), keep=1) for n, s in out.items()]
         try:
@@ -232,7 +233,7 @@ class Context:
                 covered = max(spans, default=0.0) >= self.options.duration
                 if not any(spans):
                     covered = time.monotonic() - t0 >= self.options.duration
-                return covered and all(c >= 2 for c in counts)
+                return covered and all(c >= 3 for c in counts)
 
             poll(done, deadline)
         finally:

@@ -1,13 +1,15 @@
 """Topic rates, in the robot's own time: one check per topic that has stamps.
 
-The document gives no rates; the gateway's ``_gateway/info`` declares none either (a
-topic's rate is the backend's). The nominal rates here are the robot's as the
-simulator models it (``rgw sim``'s defaults); a robot or a gateway that runs another
-rate is checked against ``--rate NAME=HZ``. A rate is messages per second of the
-stamps' time, so a simulator at ``--speed 5`` or a loaded machine gives the same
-figure; a topic passes at :data:`LEAST` of its nominal rate or more (what is lost
-below that is lost on the way, which a client would see too), and its stamps never go
-back.
+The document gives no rates. A topic is checked against, in this order: ``--rate
+NAME=HZ`` (the owner's word), the rate the gateway declares in ``_gateway/info``
+(``rate``, contract 1.18: the backend's, e.g. ``rgw sim --joint-rate 100``), else the
+robot's rate as the simulator models it by default (:data:`NOMINAL_HZ`).
+
+The rate is read from the stamps' spacing in the robot's time (one over the lower
+quartile of the intervals), so a simulator at ``--speed 3`` gives the same figure, and
+samples a loaded machine drops on the way (state topics drop rather than queue) do not
+count against the robot; the detail says what share arrived. A topic passes at
+:data:`LEAST` of its rate or more, with stamps that always increase.
 """
 
 from __future__ import annotations
@@ -57,8 +59,14 @@ NOMINAL_HZ: Final[dict[str, float]] = {
 LEAST: Final = 0.7
 
 
-def nominal(ctx: Context, name: str) -> float:
-    return ctx.options.rates.get(name, NOMINAL_HZ[name])
+def nominal(ctx: Context, name: str) -> tuple[float, str]:
+    """The rate ``name`` should come at, and whose word it is."""
+    if name in ctx.options.rates:
+        return ctx.options.rates[name], "--rate"
+    listed = ctx.listed(name)
+    if listed is not None and listed.rate > 0:
+        return listed.rate, "declared"
+    return NOMINAL_HZ[name], "nominal"
 
 
 def _rate(name: str) -> Callable[[Context], str]:
@@ -70,14 +78,14 @@ def _rate(name: str) -> Callable[[Context], str]:
         if s.robot_span() <= 0:
             raise Skip("no stamps to measure the rate in robot time")
         monotonic(s, strict=True)
-        hz, want = s.published_rate(), nominal(ctx, name)
+        hz, (want, whose) = s.published_rate(), nominal(ctx, name)
         got = s.rate() / hz if hz else 0.0
         detail = (
-            f"{hz:.1f} Hz in robot time (nominal {want:g}); {s.count} messages over "
+            f"{hz:.1f} Hz in robot time ({whose} {want:g}); {s.count} messages over "
             f"{s.robot_span():.2f} s, {got:.0%} of them received here"
         )
         if hz < LEAST * want:
-            raise CheckFailed(f"{detail}: below {LEAST:.0%} of the nominal rate")
+            raise CheckFailed(f"{detail}: below {LEAST:.0%} of the {whose} rate")
         return detail
 
     fn.__doc__ = f"{name} comes at its nominal rate (robot time), stamps increasing."

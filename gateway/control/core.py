@@ -121,6 +121,11 @@ class RobotCore(Backend):
         self._tickets_lock = threading.Lock()
         self.controller.on_fault = self._protective_stop
 
+    def rates(self) -> dict[str, float]:
+        """The joint feedback's and the server state's rates, in Hz of the plant's clock."""
+        dt = self.plant.dt
+        return {JOINT_FB: 1.0 / (self._joint_every * dt), STATE_FB: 1.0 / (self._state_every * dt)}
+
     # --- clock and life -----------------------------------------------------------------
 
     def now(self) -> Time:

@@ -91,6 +91,15 @@ class SimCameras:
         #: where the renderer's log goes (None: the gateway's stderr)
         self.stderr: IO[str] | None = None
 
+    def rates(self) -> dict[str, float]:
+        """Each image and camera_info topic at its camera's rate (Hz of the simulation's
+        clock), the stereo JPEG at the eyes'; the calibration is sent on its own period
+        in wall time (not declared)."""
+        out = {s.topic: c.rate for c in self.rig.cameras for s in c.streams if s.kind != "calib"}
+        eye = next(c for c in self.rig.cameras if c.name == "left_eye")
+        out["/camera/kfc_compressed"] = eye.rate
+        return out
+
     def serve(self, robot: Any) -> None:
         """The loop's hook: hand the renderer the state if it asked."""
         self.feed.serve(robot.data)
