@@ -28,6 +28,8 @@ from .exitcodes import CANNOT_SERVE, FAILED, OK, USAGE, CliError
 SERVE_EXAMPLES = f"""
 rgw serve                       # the gateway on {DEFAULT_ENDPOINT}, no robot
 rgw serve --backend mujoco --namespace r1 --names plain --listen tcp/127.0.0.1:7448
+rgw serve --backend mujoco -o speed=2 -o end_effector=grippers   # the backend's options
+rgw serve --backend list        # the installed backends and their options
 """
 SIM_EXAMPLES = f"""
 rgw sim                         # the simulated robot on {DEFAULT_ENDPOINT}
@@ -97,7 +99,23 @@ def register(sub: Subparsers) -> None:
     sv.add_argument(
         "--backend",
         default="none",
-        help="what the gateway drives: none (default), mujoco, or pinocchio (the 20 joints only)",
+        metavar="NAME",
+        help="what the gateway drives: none (default), mujoco, pinocchio (the 20 joints "
+        "only), or any installed plug-in (docs/backends.md); list: show them and their options",
+    )
+    sv.add_argument(
+        "--backend-config",
+        default=None,
+        metavar="FILE",
+        help="the backend's options, a YAML mapping (see --backend list)",
+    )
+    sv.add_argument(
+        "-o",
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="one backend option, over --backend-config's (repeat for several)",
     )
     serve_options(sv)
     sv.set_defaults(func=cmd_serve)
@@ -253,11 +271,76 @@ def state_dir(args: argparse.Namespace, backend: str) -> Path:
     return Path(platformdirs.user_state_dir("robot-gateway")) / backend / ns
 
 
-def cmd_serve(args: argparse.Namespace) -> int:
-    if args.command == "sim" or getattr(args, "backend", "none") != "none":
-        import_mujoco()
-    from backends import BACKENDS
+def backend_plugin(name: str) -> Any:
+    """The installed backend plug-in ``name`` (USAGE if none; CANNOT_SERVE if broken)."""
+    from backends.plugins import BUILTIN
+    from gateway.plugins import PluginError, UnknownBackend, load
 
+    try:
+        return load(name, BUILTIN)
+    except UnknownBackend as e:
+        raise CliError(f"{e}; rgw serve --backend list shows them", USAGE) from None
+    except PluginError as e:
+        raise CliError(str(e), CANNOT_SERVE) from None
+
+
+def list_backends() -> int:
+    """``rgw serve --backend list``: each installed backend, its summary and options."""
+    from backends.plugins import BUILTIN
+    from gateway.plugins import PluginError, load, names
+
+    for name in names(BUILTIN):
+        try:
+            plugin = load(name, BUILTIN)
+        except PluginError as e:
+            print(f"{name}: cannot be used: {e}")
+            continue
+        missing = plugin.missing()
+        note = f" (needs robot-gateway[{plugin.extra}])" if missing and plugin.extra else ""
+        note = note or (f" (missing: {', '.join(missing)})" if missing else "")
+        print(f"{name}: {plugin.summary}{note}")
+        for opt, type_, default in plugin.describe():
+            print(f"  -o {opt}=...  {type_}" + (f", default {default}" if default else ""))
+    return OK
+
+
+def checked_backend(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The plug-in ``--backend`` names and its checked options, or the refusal: a bad
+    option (USAGE, naming it and its rule), a missing extra (8, naming it)."""
+    from gateway.plugins import OptionError, read_config
+
+    from .extras import MISSING_EXTRA, install_line
+
+    plugin = backend_plugin(args.backend)
+    try:
+        given = read_config(Path(args.backend_config)) if args.backend_config else None
+        options = plugin.configure(given, args.option)
+    except OptionError as e:
+        raise CliError(f"--backend {args.backend}: {e}", USAGE) from None
+    missing = plugin.missing()
+    if missing:
+        why = (
+            install_line(plugin.extra, missing[0])
+            if plugin.extra
+            else f"{', '.join(missing)} not installed"
+        )
+        raise CliError(f"--backend {args.backend}: {why}", MISSING_EXTRA)
+    if "mujoco" in plugin.requires:
+        import_mujoco()
+    return plugin, options
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    plugin: Any = None
+    if args.command == "sim":
+        from .extras import require
+
+        require("sim")
+        import_mujoco()
+    elif args.backend == "list":
+        return list_backends()
+    else:
+        plugin, options = checked_backend(args)
     try:
         # A flag wins over the --zenoh-config file, which wins over the default.
         given = [locator(x) for x in args.listen] if args.listen else None
@@ -293,10 +376,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
             )
         except ValueError as e:
             raise CliError(f"rgw sim: {e}", USAGE) from None
-    elif args.backend not in BACKENDS:
-        raise CliError(f"unknown backend {args.backend!r}; known: {', '.join(BACKENDS)}", USAGE)
     else:
-        backend = BACKENDS[args.backend]()
+        try:
+            backend = plugin.build(options)
+        except ValueError as e:
+            raise CliError(f"--backend {args.backend}: {e}", USAGE) from None
     names: Profile = args.names or ("sim" if backend.clock == "sim" else "plain")
     import zenoh
 
@@ -357,13 +441,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 def cmd_ros2_bridge(args: argparse.Namespace) -> int:
     from .common import locators, probe, timeout_of
+    from .extras import require
 
-    try:
-        from gateway.ros2.bridge import Bridge
-    except ImportError as e:
-        raise CliError(
-            f'rgw ros2-bridge: rclpy is not installed ({e}); pip install -e ".[ros2]"', USAGE
-        ) from None
+    require("ros2")
+    from gateway.ros2.bridge import Bridge
+
     locs = locators(args)
     probe(locs, timeout_of(args))
     bridge = Bridge(locs, namespace=args.namespace, timeout=timeout_of(args))

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from .common import Subparsers, command
 from .exitcodes import FAILED, OK, CliError
+from .extras import require
 
 EXAMPLES = """
 rgw urdf > robot.urdf                      # hands on both wrists
@@ -34,7 +35,8 @@ def register(sub: Subparsers) -> None:
 
 
 def cmd_urdf(args: argparse.Namespace) -> int:
-    from backends.sim.backend import parse_end_effector
+    require("sim", ("mujoco",))  # the URDF's inertias come from MuJoCo's compiled model
+    from gateway.robot.parts import parse_end_effector
     from gateway.robot.urdf import urdf
 
     try:

@@ -140,6 +140,21 @@ def test_installed_rgw_list_and_bridge_help(installed: Path) -> None:
     assert "ros2-bridge" in r.stdout
 
 
+def test_installed_wheel_declares_the_backends_as_entry_points(installed: Path) -> None:
+    """The wheel's metadata names the built-in backends in the plug-in group (no
+    fallback: what an out-of-tree backend's wheel does)."""
+    script = (
+        "from importlib.metadata import entry_points\n"
+        "print(sorted(ep.name for ep in entry_points(group='robot_gateway.backends')))\n"
+    )
+    r = _run(installed, str(_venv_python(installed)), "-c", script)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "['mujoco', 'none', 'pinocchio']"
+    r = _run(installed, str(installed / "bin" / "rgw"), "serve", "--backend", "list")
+    assert r.returncode == 0, r.stderr
+    assert "pinocchio: the 20 joints integrated with Pinocchio" in r.stdout
+
+
 def test_installed_rgw_sim_answers_info(installed: Path, tmp_path: Path) -> None:
     port = free_port()
     log = (tmp_path / "sim.log").open("w")

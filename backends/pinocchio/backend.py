@@ -15,14 +15,15 @@ import numpy as np
 from gateway.control.core import RobotCore
 from gateway.control.kinematics import Kinematics
 from gateway.robot import HOME, limits_from_description, mjcf
-from gateway.robot.parts import Tool
+from gateway.robot.parts import parse_end_effector
 from schemas import JOINT_NAMES
 
 from .plant import PinocchioPlant
 
 
 class PinocchioBackend(RobotCore):
-    """``tools`` sets the mass on each wrist (hands or grippers, rigid)."""
+    """``end_effector`` (hands, grippers, or ``left=hand,right=gripper``) sets the mass on
+    each wrist (the tools, rigid)."""
 
     name = "pinocchio"
     clock: Literal["sim", "wall"] = "sim"
@@ -34,8 +35,9 @@ class PinocchioBackend(RobotCore):
         state_rate: float = 50.0,
         stream_watchdog: float = 0.2,
         timestep: float = 0.001,
-        tools: tuple[Tool, Tool] = ("hand", "hand"),
+        end_effector: str = "hands",
     ) -> None:
+        tools = parse_end_effector(end_effector)
         home = np.array([HOME[n] for n in JOINT_NAMES])
         kin = Kinematics(mjcf(timestep=timestep, tools=tools, rigid=True), home)
         self.robot = PinocchioPlant(kin.model.copy(), home, timestep)

@@ -26,7 +26,7 @@ from gateway.control.kinematics import Kinematics
 from gateway.control.safety import Fault
 from gateway.provider import Hub, Provider, SimHandler
 from gateway.robot import HOME, limits_from_description, mjcf
-from gateway.robot.parts import Tool
+from gateway.robot.parts import parse_end_effector
 from gateway.robot.urdf import FrameTree
 from gateway.supervisor import atomic_write
 from schemas import JOINT_NAMES, CommandError, Time
@@ -48,23 +48,6 @@ AUTONOMOUS = 1
 #: sim only: whether the charging contacts touch (docs/navigation.md), every 100 cycles
 CHARGING: Final = "/_sim/charging"
 CHARGING_EVERY: Final = 100
-
-
-def parse_end_effector(spec: str) -> tuple[Tool, Tool]:
-    """``hands``, ``grippers``, or per arm: ``left=hand,right=gripper``."""
-    if spec in ("hands", "grippers"):
-        t: Tool = "hand" if spec == "hands" else "gripper"
-        return (t, t)
-    out: dict[str, Tool] = {}
-    for part in spec.split(","):
-        side, _, tool = part.partition("=")
-        if side.strip() not in ("left", "right") or tool.strip() not in ("hand", "gripper"):
-            raise ValueError(
-                f"end effector {spec!r}: use hands, grippers or "
-                "left=hand|gripper,right=hand|gripper"
-            )
-        out[side.strip()] = tool.strip()  # type: ignore[assignment]
-    return (out.get("left", "hand"), out.get("right", "hand"))
 
 
 class SimBackend(RobotCore):

@@ -37,6 +37,23 @@ GRIPPER_FORCE: Final = 40.0  # N
 GRIPPER_SPEED: Final = 0.1  # m/s
 
 
+def parse_end_effector(spec: str) -> tuple[Tool, Tool]:
+    """``hands``, ``grippers``, or per arm: ``left=hand,right=gripper``."""
+    if spec in ("hands", "grippers"):
+        t: Tool = "hand" if spec == "hands" else "gripper"
+        return (t, t)
+    out: dict[str, Tool] = {}
+    for part in spec.split(","):
+        side, _, tool = part.partition("=")
+        if side.strip() not in ("left", "right") or tool.strip() not in ("hand", "gripper"):
+            raise ValueError(
+                f"end effector {spec!r}: use hands, grippers or "
+                "left=hand|gripper,right=hand|gripper"
+            )
+        out[side.strip()] = tool.strip()  # type: ignore[assignment]
+    return (out.get("left", "hand"), out.get("right", "hand"))
+
+
 def _j(name: str, kind: str, axis: str, rng: tuple[float, float], rigid: bool) -> str:
     if rigid:
         return ""
