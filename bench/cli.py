@@ -4,7 +4,8 @@
 
 Interleaved per round, each as a fresh process (what a person or a script pays):
 ``python -c pass`` (the interpreter alone, the baseline), ``rgw list`` (start-up and
-the catalog, no network) and ``rgw info --connect <a free port>`` (start-up, then the
+the catalog, no network), ``rgw echo --help`` (start-up and the parser alone) and
+``rgw info --connect <a free port>`` (start-up, then the
 refusal: the TCP probe, exit 6). In this process, the refusal alone: ``main(["info",
 ...])`` after the imports are warm. Medians of wall time; CPU time of the child too,
 since on a shared machine the wall time mostly measures the others' load.
@@ -50,6 +51,7 @@ def main() -> None:
     cases = {
         "python -c pass": [py, "-c", "pass"],
         "rgw list": [py, "-m", "cli.main", "list"],
+        "rgw echo --help": [py, "-m", "cli.main", "echo", "--help"],
         "rgw info, nothing listening": [
             py, "-m", "cli.main", "info", "--connect", f"127.0.0.1:{free_port()}",
         ],

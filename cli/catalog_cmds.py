@@ -11,7 +11,6 @@ from typing import Any
 
 import msgspec
 import msgspec.inspect as mi
-import yaml
 
 from schemas import ACTIONS, BY_NAME, ENDPOINTS, MESSAGES, SERVICES, STRUCTS, Endpoint, type_of
 from schemas import message_type as topic_type
@@ -192,6 +191,8 @@ def example(t: mi.Type) -> Any:
 
 def proto(type_: type[msgspec.Struct]) -> str:
     """One line of YAML flow syntax, ready for `rgw pub/call/action`."""
+    import yaml  # on use: 0.1 s of start-up otherwise
+
     text: str = yaml.safe_dump(
         example(mi.type_info(type_)), default_flow_style=True, sort_keys=False, width=math.inf
     )

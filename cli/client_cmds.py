@@ -8,7 +8,6 @@ import json
 import queue
 import re
 import signal
-import statistics
 import sys
 import threading
 import time
@@ -196,6 +195,8 @@ class Rate:
         if len(t) < 2:
             return None
         d = [b - a for a, b in itertools.pairwise(t)]
+        import statistics  # on use: it imports fractions and decimal
+
         mean = statistics.fmean(d)
         sd = statistics.pstdev(d)
         return (

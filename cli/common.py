@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Final
 
-from gateway.transport import DEFAULT_ENDPOINT
+from gateway.transport.keys import DEFAULT_ENDPOINT
 
 from .exitcodes import NO_GATEWAY, USAGE, CliError
 
@@ -166,13 +166,13 @@ def timeout_of(args: argparse.Namespace) -> float:
 
 def connect(args: argparse.Namespace) -> Robot:
     """The SDK's connection, after a fast probe; failures are one plain line."""
-    from gateway.client import ContractMismatch, GatewayNotFound
-    from gateway.client import connect as sdk_connect
-
     locs = locators(args)
     timeout = timeout_of(args)
     t0 = time.monotonic()
-    probe(locs, timeout)
+    probe(locs, timeout)  # before the SDK's imports (Zenoh, numpy): a refusal stays fast
+    from gateway.client import ContractMismatch, GatewayNotFound
+    from gateway.client import connect as sdk_connect
+
     try:
         return sdk_connect(
             locs,

@@ -26,7 +26,9 @@ TIMEOUT: Final = 7
 """Nothing came within ``--timeout``: no reply, no result, no message."""
 CANNOT_SERVE: Final = 8
 """``rgw serve``/``rgw sim`` could not start: the port is in use, ``--listen`` is bad, or
-the simulated cameras have no OpenGL (``rgw sim --no-cameras`` runs without them)."""
+the simulated cameras have no OpenGL (``rgw sim --no-cameras`` runs without them); or a
+command's extra is not installed (``rgw sim`` without ``robot-gateway[sim]``, which the
+line names: ``cli/extras.py``)."""
 
 MEANINGS: Final = {
     OK: "succeeded",
@@ -37,7 +39,7 @@ MEANINGS: Final = {
     UNAVAILABLE: "unavailable (the gateway cannot serve that now)",
     NO_GATEWAY: "no gateway at the locator",
     TIMEOUT: "timed out (--timeout)",
-    CANNOT_SERVE: "the gateway could not start (port in use, bad --listen, no OpenGL)",
+    CANNOT_SERVE: "could not start (port in use, bad --listen, no OpenGL, an extra missing)",
 }
 
 

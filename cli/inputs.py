@@ -17,7 +17,6 @@ from typing import Any
 
 import msgspec
 import msgspec.inspect as mi
-import yaml
 
 from schemas import SYSTEM_MODES, SystemMode
 
@@ -37,6 +36,8 @@ def parse(text: str | None) -> Any:
     """A message typed on the command line: YAML flow syntax or JSON; empty is ``{}``."""
     if text is None or not text.strip():
         return {}
+    import yaml  # on use: 0.1 s of start-up otherwise
+
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as e:

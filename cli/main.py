@@ -39,6 +39,7 @@ from .exitcodes import (
     CliError,
     epilog,
 )
+from .extras import MISSING_EXTRA, missing_extra
 
 #: The modules that register subcommands, in the order ``--help`` lists them.
 MODULES = (
@@ -127,6 +128,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 130
     except Exception as e:
+        line = missing_extra(e)  # a module of an extra that is not installed
+        if line is not None:
+            print(f"rgw {args.command}: {line}", file=sys.stderr)
+            return MISSING_EXTRA
         status = exit_status(e)
         if status is None:
             raise

@@ -12,6 +12,7 @@ from typing import Any
 
 from .common import Subparsers, client_options, command, connect
 from .exitcodes import FAILED, NO_GATEWAY, USAGE, CliError
+from .extras import require
 
 RECORD_EXAMPLES = """
 rgw record -o run.mcap                   # every topic but the cameras
@@ -108,6 +109,7 @@ def _human(n: float) -> str:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
+    require("record")
     from rich.console import Console
 
     from gateway.record import FileExists, Recorder, RecordingFile, UnknownName, select
@@ -208,6 +210,7 @@ def _open_node(args: argparse.Namespace, fmt: Any) -> Any:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
+    require("record")
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 

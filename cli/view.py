@@ -9,6 +9,7 @@ import threading
 
 from .common import Subparsers, client_options, command, connect
 from .exitcodes import CANNOT_SERVE, OK, CliError
+from .extras import require
 
 EXAMPLES = """
 rgw view                       # Foxglove: open ws://127.0.0.1:8765
@@ -30,6 +31,7 @@ def register(sub: Subparsers) -> None:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
+    require("view")
     from gateway.view import FoxgloveView
 
     if not 0 <= args.port <= 65535:

@@ -34,7 +34,6 @@ from overlapping.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import fcntl
 import hashlib
@@ -351,32 +350,3 @@ def _write_atomic(path: Path, text: str) -> None:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
-
-
-# --- `rgw ros2-interfaces` ---------------------------------------------------------------
-
-EXAMPLES: Final = (
-    "rgw ros2-interfaces install          # build and install into this environment\n"
-    "rgw ros2-interfaces install --force  # rebuild even if current\n"
-    "rgw ros2-interfaces status"
-)
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("action", choices=("install", "status"), help="what to do")
-    p.add_argument("--prefix", type=Path, default=None, help="install prefix (default: sys.prefix)")
-    p.add_argument("--force", action="store_true", help="rebuild packages that are current")
-    p.add_argument("-j", "--jobs", type=int, default=None, help="parallel compile jobs")
-
-
-def run(args: argparse.Namespace) -> int:
-    if args.action == "status":
-        for pkg, state in status(args.prefix).items():
-            print(f"{pkg}: {state}")
-        return 0 if set(status(args.prefix).values()) <= {"current", "provided"} else 1
-    try:
-        install(args.prefix, force=args.force, jobs=args.jobs)
-    except BuildError as e:
-        print(f"rgw ros2-interfaces: {e}", file=sys.stderr)
-        return 1
-    return 0

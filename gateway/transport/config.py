@@ -22,11 +22,12 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Final, Literal
+from typing import Any, Literal
 
 import zenoh
 
-DEFAULT_ENDPOINT: Final = "tcp/127.0.0.1:7447"
+from .keys import DEFAULT_ENDPOINT as DEFAULT_ENDPOINT
+
 Mode = Literal["peer", "client", "router"]
 
 

@@ -1,4 +1,4 @@
-"""ROS names to Zenoh keys (WIRE.md): drop the leading slash, prefix the namespace.
+"""ROS names to Zenoh keys (docs/wire.md): drop the leading slash, prefix the namespace.
 
 The layout is zenoh-bridge-ros2dds's: a topic or service ``/a/b`` is ``a/b``, an
 action ``/a/b`` has ``a/b/_action/{send_goal,cancel_goal,get_result,feedback,status}``.
@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import re
 from typing import Final
+
+#: where a gateway listens and a client connects unless told otherwise
+DEFAULT_ENDPOINT: Final = "tcp/127.0.0.1:7447"
 
 _NS_RE: Final = re.compile(r"[A-Za-z0-9_]+(/[A-Za-z0-9_]+)*")
 
