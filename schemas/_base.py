@@ -1,6 +1,6 @@
 """Base classes and validation helpers shared by every schema module.
 
-Two kinds of Struct, following the wire contract (WIRE.md):
+Two kinds of Struct, following the wire contract (docs/wire.md):
 
 * :class:`Strict` for standard ROS types and everything a client sends (commands,
   requests, goals). Unknown fields are rejected, so a typo never silently does nothing.

@@ -38,7 +38,7 @@ def render() -> str:
         f"({len(all_names())} names), and {len(ENDPOINTS) - len(DOCUMENT)} sim extras that the "
         "document does not list (marked *extra*).",
         "Keys on Zenoh drop the leading slash and take the namespace as prefix",
-        "(WIRE.md). A simulated robot serves the twin names by default (`--names sim`), the",
+        "(docs/wire.md). A simulated robot serves the twin names by default (`--names sim`), the",
         "plain names with `--names plain`.",
         "",
     ]

@@ -1,4 +1,4 @@
-"""The gateway's own wire types (WIRE.md): action protocol, errors, events, info."""
+"""The gateway's own wire types (docs/wire.md): action protocol, errors, events, info."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """sensor_msgs: joint states, images, camera calibration, IMU and laser scans.
 
-``uint8[]`` image data is ``bytes``: binary in MessagePack, base64 in JSON (WIRE.md).
+``uint8[]`` image data is ``bytes``: binary in MessagePack, base64 in JSON (docs/wire.md).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Standard ROS 2 types: builtin_interfaces, std_msgs, std_srvs, rosgraph_msgs.
 
-They keep their ROS field structure exactly (``header.stamp.sec``), as WIRE.md requires.
+They keep their ROS field structure exactly (``header.stamp.sec``), as docs/wire.md requires.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Actions over Zenoh (WIRE.md), client side: send goals, follow their feedback and
+"""Actions over Zenoh (docs/wire.md), client side: send goals, follow their feedback and
 status, cancel them, and learn their results.
 
 From the moment a goal is accepted, its result is asked for with a ``get_result`` query

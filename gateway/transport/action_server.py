@@ -1,4 +1,4 @@
-"""Actions over Zenoh (WIRE.md), server side: send_goal, cancel_goal, get_result,
+"""Actions over Zenoh (docs/wire.md), server side: send_goal, cancel_goal, get_result,
 feedback, status.
 
 One :class:`ActionServer` per action name; each accepted goal runs ``execute(handle)``
