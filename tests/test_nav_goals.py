@@ -26,7 +26,7 @@ from backends.sim.reference_map import reference_map, scene_model
 from gateway.client import GoalFailed, Robot, connect, connect_async
 from gateway.server import Gateway
 from gateway.transport.keys import key_of
-from schemas import JOINT_NAMES, NavigationStatus
+from schemas import JOINT_NAMES, NAV_TERMINAL, NavigationStatus
 from schemas.protocol import SimReply
 
 from .conftest import free_port, locator
@@ -212,6 +212,7 @@ def test_unreachable_goals_fail_at_once_with_the_reason(
         (10, (3.0, 2.0), "inside an obstacle"),  # in the inner wall
         (11, (9.0, 0.0), "outside the map"),
         (12, (4.8, 2.8), "does not fit"),  # in the corner, closer to the walls than the base
+        (13, (1e308, 0.0), "outside the map"),  # was OverflowError, its cell being inf
     ):
         t0 = time.monotonic()
         send_goal(robot, x, y, 0.0, sec=sec)
@@ -292,6 +293,42 @@ def test_a_new_goal_replaces_the_running_one_and_cmd_vel_cancels(nav: Nav) -> No
     )
 
     assert sim_until(b, lambda: still(w), 3.0)  # and the base comes to rest
+
+
+def test_a_goal_flood_is_coalesced_and_a_stop_drops_what_is_pending(nav: Nav) -> None:
+    """300 goals in a burst (each its own stamp), then a client's zero cmd_vel: goals
+    are planned off Zenoh's callback thread and only the newest pending one is, so a
+    handful of paths are planned, every replaced goal ends ``canceled`` naming its
+    successor, and after the stop no goal starts again: nothing drives, the base comes
+    to rest and stays there. (Planned on the callback thread, the goals queued: 1,105
+    goals in 3 s kept starting for 25 s after another client's stop.)"""
+    b, robot, w = nav.b, nav.robot, nav.w
+    n, first = 300, 1000
+    last = first + n - 1
+    paths0 = len(w.paths)
+    for i in range(n):
+        send_goal(robot, 2.0, -1.2 - 0.001 * i, math.pi, sec=first + i)
+    # the newest goal begun (cmd_vel goes at a higher priority and would overtake the
+    # flood), then another client's stop
+    wait_state(w, last, {"planning", "driving"}, timeout=60)
+    with connect(nav.endpoint, timeout=30) as other:
+        other.publish("/control/cmd_vel", {})
+        end = wait_state(w, last, set(NAV_TERMINAL), timeout=60)
+    assert end.state == "canceled" and "cmd_vel" in end.reason, end
+    with w.lock:  # (a status message may be dropped in the flood: the state class drops)
+        stopped_at = len(w.status)
+        ended = [
+            s for s in w.status if s.state in NAV_TERMINAL and first <= s.goal_stamp.sec <= last
+        ]
+    replaced = [s for s in ended if s.goal_stamp.sec != last]
+    assert len(replaced) > n // 2
+    assert all(s.state == "canceled" and "replaced by goal" in s.reason for s in replaced)
+    assert len(w.paths) - paths0 <= 30, f"{len(w.paths) - paths0} of {n} goals planned"
+    sim_wait(b, 3.0)
+    with w.lock:
+        after = [s for s in w.status[stopped_at:] if s.state not in NAV_TERMINAL]
+    assert not after, f"goals ran after the stop: {[(s.goal_id, s.state) for s in after][:5]}"
+    assert sim_until(b, lambda: still(w), 3.0)
 
 
 def test_a_blocked_doorway_fails_after_the_recoveries(nav: Nav) -> None:

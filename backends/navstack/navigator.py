@@ -92,6 +92,13 @@ class Navigator(Provider):
         self.status: GoalStatus | None = None
         self._active: _Active | None = None
         self._lock = threading.Lock()
+        #: the newest nav2_pose goal not planned yet: (goal id, target, grid); a newer one
+        #: replaces it (coalescing), the planner thread takes it
+        self._pending: tuple[int, Pose2, Any] | None = None
+        self._wake = threading.Condition(self._lock)
+        self._plan_lock = threading.Lock()  # one plan at a time, in the order begun
+        self._stopping = False
+        self._planner: threading.Thread | None = None
         #: the robot's time (s) of each control command applied (benchmarks, tests)
         self.cmd_times: deque[float] = deque(maxlen=5000)
         stack.extra_nodes[NODE] = (self._start_node, self._stop_node)
@@ -105,8 +112,16 @@ class Navigator(Provider):
         self.status.start()
         for name in BASE_COMMANDS:
             hub.tap(name, self._client_drives(name))
+        self._planner = threading.Thread(target=self._plan_pending, name="nav-plan", daemon=True)
+        self._planner.start()
 
     def stop(self) -> None:
+        with self._wake:
+            self._stopping = True
+            self._pending = None
+            self._wake.notify_all()
+        if self._planner is not None:
+            self._planner.join(timeout=3)
         if self.status is not None:
             self.status.stop()
 
@@ -128,7 +143,7 @@ class Navigator(Provider):
             return
         self.stack.require(NODE, name)
         try:
-            self.go_to(msg, source="nav2_pose")
+            self.go_to(msg, source="nav2_pose", wait=False)
         except NavError as e:
             raise CommandError("not_ready", str(e)) from e
 
@@ -141,6 +156,7 @@ class Navigator(Provider):
         goal_stamp: Time | None = None,
         on_done: OnDone | None = None,
         finish: bool = True,
+        wait: bool = True,
     ) -> int:
         """Drive the base to ``pose`` in ``map``: a planned path around the map's and
         the lidars' obstacles, a final turn to its yaw. Returns the goal's id.
@@ -158,6 +174,14 @@ class Navigator(Provider):
         ends it with ``status.finish(goal_id, ...)`` (``status.take_over(goal_id,
         on_cancel)`` first, so a cancel then reaches the caller). ``on_done`` runs on a
         thread of its own (it may call ``go_to`` again).
+
+        ``wait=False`` (``/control/nav2_pose``, on Zenoh's callback thread) begins the
+        goal and returns; the planner thread plans it. Goals are coalesced: a goal
+        begun before the one before it was planned replaces it, so only the newest
+        pending goal is planned and the replaced one ends ``canceled`` ("replaced by
+        goal N") without being planned; a client's cmd_vel stop or a mode change
+        cancels the goal, and with it anything pending. A flood of goals costs a
+        status message each, never a queue of plans.
 
         Raises :class:`~.stack.NavError` (nothing starts) when navigation does not run
         (a mode other than AUTONOMOUS) or the robot is not localized. A goal it cannot
@@ -182,18 +206,49 @@ class Navigator(Provider):
             target = (float(pose[0]), float(pose[1]), float(pose[2]))
             goal = pose_stamped(target, goal_stamp)
         gid = status.begin(source, goal, "planning", on_cancel=self._on_cancel)
-        with self._lock:
+        with self._wake:
             self._active = _Active(gid, on_done, finish)
-        try:
-            path = self.stack._engine().call(
-                "nav_goal", gid, target, grid, (self.stack.loaded, id(grid)), timeout=10.0
-            )
-        except (EngineError, NavError) as e:
-            self._end(gid, "failed", str(e).removeprefix("PlanError: "))
-            return gid
-        self._publish_path([(float(x), float(y)) for x, y in path])
-        status.update(gid, "driving")
+            if not wait:
+                self._pending = (gid, target, grid)
+                self._wake.notify_all()
+                return gid
+            self._pending = None  # replaced by this goal (it ended canceled in begin)
+        self._plan(gid, target, grid)
         return gid
+
+    def _plan(self, gid: int, target: Pose2, grid: Any) -> None:
+        """Plan goal ``gid`` and set it driving, unless it ended meanwhile."""
+        status = self.status
+        assert status is not None
+        with self._plan_lock:
+            a = self._active
+            if a is None or a.goal_id != gid or not status.running(gid):
+                return  # replaced or canceled before its turn: never planned
+            try:
+                path = self.stack._engine().call(
+                    "nav_goal", gid, target, grid, (self.stack.loaded, id(grid)), timeout=10.0
+                )
+            except (EngineError, NavError) as e:
+                self._end(gid, "failed", str(e).removeprefix("PlanError: "))
+                return
+        if status.running(gid):  # not replaced while it was planned
+            self._publish_path([(float(x), float(y)) for x, y in path])
+            status.update(gid, "driving")
+
+    def _plan_pending(self) -> None:
+        """The planner thread: plans the newest pending nav2_pose goal, one at a time."""
+        while True:
+            with self._wake:
+                while self._pending is None and not self._stopping:
+                    self._wake.wait()
+                if self._stopping:
+                    return
+                job, self._pending = self._pending, None
+            assert job is not None
+            try:
+                self._plan(*job)
+            except Exception:
+                log.exception("planning goal %d failed", job[0])
 
     def cancel(self, reason: str = "canceled") -> int | None:
         """Cancel the running goal, whatever its source: the base stops (within its
@@ -223,6 +278,7 @@ class Navigator(Provider):
     def _on_cancel(self, reason: str) -> None:
         with self._lock:
             a, self._active = self._active, None
+            self._pending = None  # a stop or a mode change drops what waits to be planned
         if a is None:
             return
         eng = self.stack.engine
