@@ -190,7 +190,8 @@ class Gateway:
             gateway_key("info", node.namespace), lambda q, _p, fmt: node.reply(q, self.info(), fmt)
         )
         node.declare_token(gateway_key("alive", node.namespace))
-        node.watch_tokens(client_token("*", node.namespace), self._client_lost)
+        if not self.read_only:  # a read-only gateway moves nothing, so nothing holds either
+            node.watch_tokens(client_token("*", node.namespace), self._client_lost)
 
     def _client_lost(self, token: str) -> None:
         """A client that asked for ``stop_on_loss`` vanished: the whole robot holds."""
@@ -210,6 +211,7 @@ class Gateway:
             "the queue dropped",
             level="warning",
             stamp=self.now(),
+            log_as="client_lost",  # 2,000 vanished clients: a few lines and a count
         )
 
     def _sim_handler(self, handler: Any) -> Any:

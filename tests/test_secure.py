@@ -239,3 +239,33 @@ def test_camera_frames_come_through_the_tls_gateway(secure: Secure) -> None:
     assert (img["width"], img["height"], img["encoding"]) == (640, 480, "rgb8")
     assert len(img["data"]) == 640 * 480 * 3 and img["header"]["frame_id"]
     assert "robot-gateway: cameras: renderer ready" in log.read_text()
+
+
+def _lost_events(s: zenoh.Session, token_key: str, timeout: float) -> list[dict[str, Any]]:
+    """Declare ``token_key`` as a liveliness token from ``s``, drop it, and collect the
+    ``client_lost`` events naming it for ``timeout`` s."""
+    got: list[dict[str, Any]] = []
+
+    def on(sample: zenoh.Sample) -> None:
+        ev = msgspec.msgpack.decode(sample.payload.to_bytes())
+        if ev["code"] == "client_lost" and ev["source"] == token_key:
+            got.append(ev)
+
+    sub = s.declare_subscriber("_gateway/events", on)
+    try:
+        token = s.liveliness().declare_token(token_key)
+        time.sleep(0.5)  # the token's declaration reaches the gateway's watcher
+        token.undeclare()
+        wait_until(lambda: bool(got), timeout)
+    finally:
+        sub.undeclare()
+    return got
+
+
+def test_only_an_operator_may_declare_the_dead_man_token(secure: Secure) -> None:
+    """A dead-man token stops the whole robot, others' goals included (docs/wire.md):
+    a viewer's is dropped by access control, an operator's holds the robot."""
+    with secure.session("viewer") as v:
+        assert not _lost_events(v, "_client/viewer1/stop_on_loss", 3.0)
+    with secure.session("operator") as o:
+        assert _lost_events(o, "_client/operator1/stop_on_loss", 10.0)

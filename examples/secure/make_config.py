@@ -21,7 +21,8 @@ The roles, from the catalog (so a new endpoint gets the right role by its kind):
   feedback and status, ``_gateway/events``, ``clock``), query ``_gateway/*`` and the
   read-only services (``map_manager``'s ``get_*``); nothing else reaches the gateway;
 * ``operator``: what the viewer may, and publish commands, call every service, send,
-  cancel and follow goals (and any ``_sim/`` key), declare liveliness tokens;
+  cancel and follow goals (and any ``_sim/`` key), declare the dead-man token
+  ``_client/*/stop_on_loss`` (a right to stop the whole robot: docs/wire.md);
 * ``gateway``: the gateway's own user, for the helper processes it starts: the only
   one whose samples on the robot's state keys are let through.
 
@@ -103,10 +104,19 @@ def access_control(namespace: str = "") -> dict[str, Any]:
             "id": "call",  # services, and every action's send_goal, cancel_goal, get_result
             "permission": "allow",
             "flows": ["ingress"],
-            "messages": ["query", "liveliness_token"],
+            "messages": ["query"],
             "key_exprs": keys(services, namespace)
             + keys([f"{n}/_action/*" for n in services], namespace)
-            + keys(["_sim/**", "_client/**"], namespace),
+            + keys(["_sim/**"], namespace),
+        },
+        {
+            # the dead-man token: a right to stop the whole robot, others' goals
+            # included (docs/wire.md), so only its own key and only for operators
+            "id": "stop_on_loss",
+            "permission": "allow",
+            "flows": ["ingress"],
+            "messages": ["liveliness_token"],
+            "key_exprs": keys(["_client/*/stop_on_loss"], namespace),
         },
         {
             "id": "everything",
@@ -128,7 +138,14 @@ def access_control(namespace: str = "") -> dict[str, Any]:
         "policies": [
             {"rules": ["egress", "observe", "ask_read_only"], "subjects": ["viewer"]},
             {
-                "rules": ["egress", "observe", "ask_read_only", "command", "call"],
+                "rules": [
+                    "egress",
+                    "observe",
+                    "ask_read_only",
+                    "command",
+                    "call",
+                    "stop_on_loss",
+                ],
                 "subjects": ["operator"],
             },
             {"rules": ["egress", "everything"], "subjects": ["gateway"]},

@@ -170,8 +170,11 @@ class Node:
         field: str = "",
         level: str = "error",
         stamp: Time | None = None,
+        log_as: str = "",
     ) -> None:
-        """Publish an event on ``_gateway/events`` and log it (rate limited per source).
+        """Publish an event on ``_gateway/events`` and log it (rate limited per source,
+        or per ``log_as`` when given: events whose sources are many names of one kind,
+        such as every vanished client's token, share one budget of lines).
 
         The message and field are clipped: a refusal quotes only a short prefix of what
         it refuses, and this is the last guard."""
@@ -189,7 +192,7 @@ class Node:
             field=field,
         )
         lvl = {"error": logging.ERROR, "warning": logging.WARNING}.get(level, logging.INFO)
-        self.refusals(lvl, source, message)
+        self.refusals(lvl, log_as or source, f"{source}: {message}" if log_as else message)
         self._events.put(ev)
 
     # --- services -------------------------------------------------------------------
