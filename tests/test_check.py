@@ -84,8 +84,9 @@ def camera_off(detail: str) -> bool:
 #: The sim's options under each names profile (see the module).
 PROFILES = {
     "sim": ("--no-cameras",),
-    "plain": ("--camera", "all=64x48@2", "--camera", "resize=32x24"),
-}
+    "plain": ("--camera", "all=64x48@2", "--camera", "resize=32x24",
+              "--end-effector", "left=hand,right=gripper"),
+}  # fmt: skip
 
 
 @pytest.fixture(scope="module", params=sorted(PROFILES))
@@ -127,16 +128,20 @@ def test_every_check_passes_against_the_sim(sim: GatewayProcess, tmp_path: Path)
     assert failed.keys() == EXPECTED_FAIL.keys(), failed
     assert code == (1 if failed else 0)
     skipped = by_status(rep, "skip")
+    passed = by_status(rep, "pass")
     if rep["names"] == "sim":
         assert all(camera_off(d) for d in skipped.values()), skipped
     else:  # every check ran, the cameras' included, at the rate the gateway declares
         assert not skipped, skipped
-        assert "(declared 2)" in by_status(rep, "pass")["rates./camera/left_eye"]
+        assert "(declared 2)" in passed["rates./camera/left_eye"]
+        # whichever tool is fitted moves: a hand on the left, a gripper on the right
+        assert passed["hands.move_left"].startswith("left hand")
+        assert passed["hands.move_right"].startswith("right gripper")
     # the motion checks ran: every part moved and came back
-    passed = by_status(rep, "pass")
     for name in ("joints.neck", "joints.waist", "wholebody.move_primary", "wholebody.move_torso",
                  "wholebody.line_secondary", "wholebody.stop_move", "wholebody.stream",
-                 "hands.move_left", "hands.move_right", "base.drive", "base.watchdog"):  # fmt: skip
+                 "wholebody.cancel", "hands.move_left", "hands.move_right", "base.drive",
+                 "base.watchdog"):  # fmt: skip
         assert name in passed, name
     assert "back" in passed["base.drive"] and "at rest" in passed["base.watchdog"]
     assert rep["names"] in ("sim", "plain") and rep["backend"] == "mujoco"
@@ -174,7 +179,7 @@ def test_without_a_robot_motion_fails_as_unavailable(none_gateway: GatewayProces
     assert all(c["status"] == "fail" for c in moving if c["base"])
     # every endpoint answers: refusing bad input, or listed unavailable with the reason
     endpoints = [c for c in rep["checks"] if c["name"].startswith("endpoints.")]
-    assert len(endpoints) == len(ENDPOINTS)
+    assert len(endpoints) == sum(1 + len(e.aliases) for e in ENDPOINTS)
     for c in endpoints:
         assert c["status"] == "pass", c
     assert "unavailable" in rows["endpoints./feedback/joint"]["detail"]
@@ -249,3 +254,51 @@ def test_rates_against_the_declared_ones(read_only: GatewayProcess) -> None:
     )
     assert code == 1, rep
     assert "below 70% of the --rate rate" in rep["checks"][0]["detail"]
+
+
+# --- the library, without a gateway -------------------------------------------------
+
+
+def test_the_registry_covers_the_catalog_and_checks_its_entries() -> None:
+    from gateway.check import REGISTRY, select
+    from gateway.check.registry import Check, RegistryError, register
+
+    names = {c.name for c in REGISTRY}
+    assert {f"endpoints.{n}" for e in ENDPOINTS for n in (e.name, *e.aliases)} <= names
+    assert all(c.doc and c.summary for c in REGISTRY), [c.name for c in REGISTRY if not c.summary]
+    with pytest.raises(RegistryError, match="registered twice"):
+        register(Check("joints.neck", "1. Low-level joints", lambda ctx: ""))
+    with pytest.raises(RegistryError, match=r"domain\.what"):
+        Check("Neck", "1. Low-level joints", lambda ctx: "")
+    with pytest.raises(RegistryError, match="section"):
+        Check("joints.x", " ", lambda ctx: "")
+    # a pattern is a glob, or a domain; read-only checks come first, the base last
+    assert {c.name for c in select(["base"])} == {n for n in names if n.startswith("base.")}
+    assert [c.name for c in select(["*quaternion*"])] == [
+        "wholebody.ee_quaternions",
+        "wholebody.refuse_quaternion",
+    ]
+    assert not select(["joints"], ["joints.*"])
+    order = [(c.base, c.motion) for c in select()]
+    assert order == sorted(order)
+
+
+def test_junit_counts_and_atomic_write(tmp_path: Path) -> None:
+    from gateway.check.report import write_junit
+    from gateway.check.runner import Outcome
+
+    rows = [
+        Outcome("joints.a", "1", "pass", "ok", 0.1),
+        Outcome("joints.b", "1", "fail", "it moved", 0.2, motion=True),
+        Outcome("base.c", "4", "skip", "drives the base: run with --allow-base", 0.0, base=True),
+    ]
+    path = tmp_path / "r.xml"
+    write_junit(path, rows)
+    suite = ET.parse(path).getroot().find("testsuite")
+    assert suite is not None
+    assert (suite.get("tests"), suite.get("failures"), suite.get("skipped")) == ("3", "1", "1")
+    cases = list(suite.iter("testcase"))
+    assert [c.get("classname") for c in cases] == ["joints", "joints", "base"]
+    failure = cases[1].find("failure")
+    assert failure is not None and failure.get("message") == "it moved"
+    assert [p.name for p in tmp_path.iterdir()] == ["r.xml"]  # no temporary left behind

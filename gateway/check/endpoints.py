@@ -25,7 +25,7 @@ from schemas.catalog import READ_ONLY_SERVICES
 
 from ..transport.errors import ServiceError
 from .context import Context
-from .registry import Check, CheckFailed, register
+from .registry import Check, CheckFailed, RegistryError, register
 
 PROBE = b'{"x_rgw_check": 1}'
 PROBE_FIELD = "x_rgw_check"
@@ -92,5 +92,24 @@ def _answers(e: Endpoint) -> Callable[[Context], str]:
     return fn
 
 
+def _alias(e: Endpoint, alias: str) -> Callable[[Context], str]:
+    def fn(ctx: Context) -> str:
+        listed = next((x for x in ctx.info.endpoints if x.name == alias), None)
+        if listed is None:
+            raise CheckFailed(f"{alias} (the alias of {e.name}) is not in _gateway/info")
+        a = ctx.goal_raw(alias, PROBE)
+        if not isinstance(a.ok, dict) or a.ok.get("accepted") is not False:
+            raise CheckFailed(f"{alias}: a goal with an unknown field got {a.ok or a.err}")
+        detail = _refused(alias, str(a.ok.get("code")), str(a.ok.get("field")))
+        return detail if listed.available else f"{detail}; {ctx.unavailable_reason(alias)}"
+
+    fn.__doc__ = f"{alias}, the alias of {e.name}, answers as it does."
+    return fn
+
+
 for _e in ENDPOINTS:
     register(Check(f"endpoints.{_e.name}", _e.section, _answers(_e)))
+    for _a in _e.aliases:
+        if _e.kind != "act":
+            raise RegistryError(f"{_a}: the catalog's aliases are of actions only")
+        register(Check(f"endpoints.{_a}", f"{_e.section} (alias of {_e.name})", _alias(_e, _a)))

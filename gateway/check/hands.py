@@ -5,6 +5,8 @@ and opened back to where it was. A tool that is not fitted publishes state 3 UNK
 
 from __future__ import annotations
 
+import functools
+import time
 from typing import Any, Final
 
 import numpy as np
@@ -12,7 +14,7 @@ import numpy as np
 from schemas import HAND_JOINTS
 from schemas.hands import GRIPPER_JOINTS, UNKNOWN
 
-from .context import Context
+from .context import Context, poll
 from .fields import finite_within, length, messages
 from .registry import CheckFailed, Skip, check
 
@@ -130,13 +132,20 @@ def _close_and_back(ctx: Context, side: str) -> str:
     start = np.array(msg.position)
     target = np.where(start < 50, start + STEP, start - STEP)
     t = ctx.options.timeout
+    feedback = f"/feedback/{kind}/{side}"
+
+    def error(goal: np.ndarray) -> float:
+        m = ctx.robot.next(feedback, timeout=t)
+        return float(np.max(np.abs(np.array(m.position) - goal)))
+
+    def reached(goal: np.ndarray) -> bool:
+        return error(goal) <= REACHED
+
     for goal, what in ((target, "closing"), (start, "opening back")):
-        reach = tool.set(goal.tolist() if hand else float(goal[0]), tol=REACHED / 2)
-        if not reach.wait(t):
-            raise CheckFailed(f"{side} {kind}: still moving {what} after {t:g} s")
-        err = float(np.max(np.abs(np.array(reach.position) - goal)))
-        if err > REACHED:
-            raise CheckFailed(f"{side} {kind}: stopped {err:.1f} % from the target {what}")
+        tool.set(goal.tolist() if hand else float(goal[0]), tol=REACHED / 2)
+        # within the tolerance by a deadline, not the SDK's wall-clock settling time
+        if not poll(functools.partial(reached, goal), time.monotonic() + t):
+            raise CheckFailed(f"{side} {kind}: {error(goal):.1f} % from the target {what}")
     return f"{side} {kind} {STEP:g} % and back to within {REACHED:g} %"
 
 

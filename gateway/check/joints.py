@@ -4,6 +4,8 @@ bad joint commands, and (with ``--allow-motion``) the neck and the waist moved t
 
 from __future__ import annotations
 
+import functools
+import time
 from typing import Any, Final
 
 import numpy as np
@@ -12,7 +14,7 @@ from schemas import JOINT_NAMES
 from schemas.joints import EFFORT_RANGE, POSITION_RANGE, VELOCITY_RANGE
 
 from ..robot.description import BY_JOINT
-from .context import Context
+from .context import Context, poll
 from .fields import finite_within, length, messages
 from .registry import CheckFailed, check
 
@@ -113,13 +115,21 @@ def _there_and_back(ctx: Context, part: Any, label: str) -> str:
     start = np.array(part.q)
     target = np.array([step_inward(q, n) for q, n in zip(start, part.joints, strict=True)])
     t = ctx.options.timeout
+    idx = [JOINT_NAMES.index(n) for n in part.joints]
+
+    def error(goal: np.ndarray) -> float:
+        m = ctx.robot.next(FEEDBACK, timeout=t)
+        return float(np.max(np.abs(np.array([m.position[i] for i in idx]) - goal)))
+
+    def reached(goal: np.ndarray) -> bool:
+        return error(goal) <= REACHED
+
     for goal, what in ((target, "out"), (start, "back")):
-        reach = part.move_joint(goal, tol=REACHED / 2)
-        if not reach.wait(t):
-            raise CheckFailed(f"{label}: still moving {what} after {t:g} s")
-        err = float(np.max(np.abs(np.array(reach.position) - goal)))
-        if err > REACHED:
-            raise CheckFailed(f"{label}: stopped {err:.4f} rad from the target going {what}")
+        part.move_joint(goal, tol=REACHED / 2)
+        # the feedback within the tolerance, by a deadline: a loaded machine may stall
+        # the robot's clock longer than the SDK's "stopped short" settling time
+        if not poll(functools.partial(reached, goal), time.monotonic() + t):
+            raise CheckFailed(f"{label}: {error(goal):.4f} rad from the target going {what}")
     return f"{', '.join(part.joints)} by {STEP} rad and back to within {REACHED} rad"
 
 

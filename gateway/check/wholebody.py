@@ -8,7 +8,10 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any, Final
 
 import numpy as np
@@ -19,6 +22,12 @@ from schemas import (
     STATUS_NAMES,
     STATUS_SUCCEEDED,
     MoveRobot_Feedback,
+)
+from schemas.protocol import (
+    CANCEL_NONE,
+    STATUS_CANCELED,
+    STATUS_EXECUTING,
+    GoalStatusArray,
 )
 from schemas.wholebody import MOTOR_ERRORS, RUN_MODE_NAMES, SERVER_STATUS
 
@@ -39,8 +48,14 @@ REACHED: Final = 0.01
 #: m a MoveLine goes up and back, and how near it must end
 LINE: Final = 0.02
 LINE_REACHED: Final = 0.003
+#: frames of the joint stream, and the robot time between two frames that is this
+#: machine's stall rather than the robot's (a stream's watchdog is 0.2 s in the sim)
+STREAM_FRAMES: Final = 25
+STALL_S: Final = 0.1
 #: the start-up values set_property's round trips return to (the document has no getter)
 SPEED_RATIO_START: Final = "1.0"
+#: the speed ratio of the StopMove and cancel checks' moves
+SLOW_RATIO: Final = "0.2"
 TCP_START: Final = "0, 0, 0, 1, 0, 0, 0"
 
 
@@ -290,17 +305,16 @@ def stop_move(ctx: Context) -> str:
     out = np.array(
         [step_inward(q, n, 2 * STEP) for q, n in zip(start, MOTION_GROUPS[group], strict=True)]
     )
-    queued = [_move(ctx, "MoveJoint", group, t.tolist()) for t in (out, start, out, start)]
-    first_fb: list[Any] = []
-    # StopMove once the first move runs (its feedback, or the state's queue ids say so)
-    poll(
-        lambda: queued[0].feedback or queued[0].done(),
-        time.monotonic() + ctx.options.timeout,
-    )
-    first_fb.extend(queued[0].feedback)
-    stop = _move(ctx, "StopMove", "WholeBody", [])
-    _succeeded(ctx, stop, "StopMove")
-    outcomes = [g.result(timeout=ctx.options.timeout) for g in queued]
+    with _slowly(ctx):
+        queued = [_move(ctx, "MoveJoint", group, t.tolist()) for t in (out, start, out, start)]
+        # StopMove once the first move runs (its feedback says so)
+        poll(
+            lambda: bool(queued[0].feedback) or queued[0].done(),
+            time.monotonic() + ctx.options.timeout,
+        )
+        stop = _move(ctx, "StopMove", "WholeBody", [])
+        _succeeded(ctx, stop, "StopMove")
+        outcomes = [g.result(timeout=4 * ctx.options.timeout) for g in queued]
     names = [STATUS_NAMES.get(r.status, str(r.status)) for r in outcomes]
     if outcomes[-1].status == STATUS_SUCCEEDED:
         raise CheckFailed(f"the queued moves ended {names}: StopMove dropped none")
@@ -315,6 +329,62 @@ def stop_move(ctx: Context) -> str:
         raise CheckFailed("the joints were still moving after StopMove")
     _succeeded(ctx, _move(ctx, "MoveJoint", group, start.tolist()), "back to the start")
     return f"queued moves ended {names}; at rest, then back"
+
+
+@check("wholebody.cancel", f"{W}; ruling 22 and WIRE.md Actions (status codes)", motion=True)
+def cancel(ctx: Context) -> str:
+    """A queued move canceled before it runs ends CANCELED (5) with success false, the
+    one before it SUCCEEDED (4); the status key showed the first EXECUTING (2) and
+    each goal's end. Then the arm goes back."""
+    ctx.need_motion(MOVE, STATE)
+    group = "Secondary"
+    start = _q(ctx, group)
+    out = np.array(
+        [step_inward(q, n, STEP) for q, n in zip(start, MOTION_GROUPS[group], strict=True)]
+    )
+    seen: dict[str, set[int]] = {}
+    lock = threading.Lock()
+
+    def on_status(msg: GoalStatusArray) -> None:
+        with lock:
+            for s in msg.status_list:
+                seen.setdefault(s.goal_id, set()).add(s.status)
+
+    sub = ctx.robot.node.subscribe(f"{ctx.served(MOVE)}/_action/status", GoalStatusArray, on_status)
+    try:
+        with _slowly(ctx):
+            first = _move(ctx, "MoveJoint", group, out.tolist())
+            second = _move(ctx, "MoveJoint", group, start.tolist())
+            rc = second.cancel(ctx.options.timeout).return_code
+            a = first.result(timeout=4 * ctx.options.timeout)
+            b = second.result(timeout=ctx.options.timeout)
+            poll(
+                lambda: (
+                    {STATUS_SUCCEEDED} <= seen.get(first.goal_id, set())
+                    and {STATUS_CANCELED} <= seen.get(second.goal_id, set())
+                ),
+                time.monotonic() + ctx.options.timeout,
+            )
+    finally:
+        sub.undeclare()  # type: ignore[no-untyped-call]  # zenoh stub
+    back = _move(ctx, "MoveJoint", group, start.tolist())
+    _succeeded(ctx, back, "back to the start")
+    if rc != CANCEL_NONE:
+        raise CheckFailed(f"cancel_goal of a queued move answered return_code {rc}, 0 expected")
+    if b.status != STATUS_CANCELED or b.result.success:
+        raise CheckFailed(
+            f"the canceled move ended {STATUS_NAMES.get(b.status)}, success {b.result.success}"
+        )
+    if a.status != STATUS_SUCCEEDED or not a.result.success:
+        raise CheckFailed(f"the move before it ended {STATUS_NAMES.get(a.status)}")
+    with lock:
+        sa, sb = seen.get(first.goal_id, set()), seen.get(second.goal_id, set())
+    if not {STATUS_EXECUTING, STATUS_SUCCEEDED} <= sa or STATUS_CANCELED not in sb:
+        raise CheckFailed(
+            f"_action/status showed {sorted(sa)} for the first move (2 and 4 expected) and "
+            f"{sorted(sb)} for the canceled one (5 expected)"
+        )
+    return "CANCELED (5), success false; the move before it SUCCEEDED (4); status 2 then 4"
 
 
 @check("wholebody.stop_without_group", f"{W}; ruling 24 (StopMove needs no group)", motion=True)
@@ -346,22 +416,19 @@ def stream(ctx: Context) -> str:
     start = _q(ctx, group)
     target = start.copy()
     target[0] = step_inward(start[0], MOTION_GROUPS[group][0], 0.03)
-    frames = 25
-    mark = ctx.event_mark()
-    sent: list[int] = []
-    with ctx.robot.subscribe(STATE, keep=1) as states, ctx.robot.left_arm.stream() as s:
-        rid = s.request_id
-        for k in range(1, frames + 1):
-            # one frame per state: paced by the robot's clock, well inside its watchdog
-            sent.append(states.wait(ctx.options.timeout).timestamp)
-            s.send(start + (target - start) * k / frames)
-        states.wait(ctx.options.timeout)
-    ev = ctx.next_event(ctx.served(STREAM), mark, timeout=0.01)
+    rid, ev, gap = _stream_once(ctx, start, target)
+    retried = ""
+    if ev is not None and gap > STALL_S:
+        # this machine stalled between two frames for longer than the watchdog: not the
+        # robot's doing; once more from the start
+        retried = f"; retried once (frames {gap:.3f} s of robot time apart the first time)"
+        _succeeded(ctx, _move(ctx, "MoveJoint", group, start.tolist()), "back to the start")
+        rid, ev, gap = _stream_once(ctx, start, target)
     if ev is not None:
-        gap = max((b - a for a, b in itertools.pairwise(sent)), default=0) * 1e-9
+        _succeeded(ctx, _move(ctx, "MoveJoint", group, start.tolist()), "back to the start")
         raise CheckFailed(
             f"a frame was refused: [{ev.code}] {ev.message} (frames at most {gap:.3f} s of "
-            "robot time apart; the stream's watchdog ends a stream without frames)"
+            f"robot time apart; the stream's watchdog ends a stream without frames){retried}"
         )
     reached = poll(
         lambda: float(np.max(np.abs(_q(ctx, group) - target))) <= REACHED,
@@ -370,8 +437,28 @@ def stream(ctx: Context) -> str:
     err = float(np.max(np.abs(_q(ctx, group) - target)))
     _succeeded(ctx, _move(ctx, "MoveJoint", group, start.tolist()), "back to the start")
     if not reached:
-        raise CheckFailed(f"the stream ended {err:.4f} rad from its last frame")
-    return f"request_id {rid}, {frames} frames, reached within {REACHED} rad, then back"
+        raise CheckFailed(f"the stream ended {err:.4f} rad from its last frame{retried}")
+    return (
+        f"request_id {rid}, {STREAM_FRAMES} frames, reached within {REACHED} rad, "
+        f"then back{retried}"
+    )
+
+
+def _stream_once(ctx: Context, start: np.ndarray, target: np.ndarray) -> tuple[int, Any, float]:
+    """One stream from ``start`` to ``target``: its request id, the first refusal of a
+    frame (None), and the longest robot time between two frames sent (s)."""
+    mark = ctx.event_mark()
+    sent: list[int] = []
+    with ctx.robot.subscribe(STATE, keep=1) as states, ctx.robot.left_arm.stream() as s:
+        rid = s.request_id
+        for k in range(1, STREAM_FRAMES + 1):
+            # one frame per state: paced by the robot's clock, well inside its watchdog
+            sent.append(states.wait(ctx.options.timeout).timestamp)
+            s.send(start + (target - start) * k / STREAM_FRAMES)
+        states.wait(ctx.options.timeout)
+    ev = ctx.next_event(ctx.served(STREAM), mark, timeout=0.01)
+    gap = max((b - a for a, b in itertools.pairwise(sent)), default=0) * 1e-9
+    return rid, ev, gap
 
 
 def _set(ctx: Context, ptype: str, value: str) -> int:
@@ -379,6 +466,17 @@ def _set(ctx: Context, ptype: str, value: str) -> int:
     if not r.success or r.request_id < 1:
         raise CheckFailed(f"{ptype} {value!r}: request_id {r.request_id}, {r.message!r}")
     return int(r.request_id)
+
+
+@contextmanager
+def _slowly(ctx: Context) -> Iterator[None]:
+    """SpeedRatio 0.2 for the block, then the start-up 1.0: motions long enough that a
+    stop or a cancel sent while they run arrives while they run, on a loaded machine."""
+    _set(ctx, "SpeedRatio", SLOW_RATIO)
+    try:
+        yield
+    finally:
+        _set(ctx, "SpeedRatio", SPEED_RATIO_START)
 
 
 @check("wholebody.ids", f"{W}; rulings 6 and 23 (one request-id counter)", motion=True)
