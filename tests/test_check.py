@@ -302,3 +302,16 @@ def test_junit_counts_and_atomic_write(tmp_path: Path) -> None:
     failure = cases[1].find("failure")
     assert failure is not None and failure.get("message") == "it moved"
     assert [p.name for p in tmp_path.iterdir()] == ["r.xml"]  # no temporary left behind
+
+
+def test_the_suite_needs_only_the_client_install() -> None:
+    """``rgw check`` runs where only the client is installed (an owner's laptop): the
+    suite imports nothing of the simulator's extra (the joint limits come from the
+    robot's URDF on ``_gateway/robot_description``, not this package's description)."""
+    code = (
+        "import sys, gateway.check, cli.check; "
+        "heavy = [m for m in ('mujoco', 'pinocchio', 'scipy', 'ruckig', 'gtsam') "
+        "if m in sys.modules]; print(heavy); sys.exit(1 if heavy else 0)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr

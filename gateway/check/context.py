@@ -13,6 +13,7 @@ import itertools
 import json
 import threading
 import time
+import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -24,14 +25,18 @@ import zenoh
 from schemas import (
     BY_NAME,
     ENDPOINTS,
+    JOINT_INDEX,
     CancelGoalRequest,
     EndpointInfo,
     Event,
     GatewayInfo,
+    String,
 )
 
 from ..client import Robot
 from ..transport import CODEC
+from ..transport.errors import GatewayError
+from ..transport.keys import gateway_key
 from .registry import CheckFailed, Skip
 
 T = TypeVar("T")
@@ -141,12 +146,39 @@ class Context:
         self.robot = robot
         self.options = options
         self._samples: dict[str, Sample] | None = None
+        self._limits: dict[str, tuple[float, float]] | None = None
+        self.limits_source = ""
         self._events: list[Event] = []
         self._lock = threading.Lock()
         self._events_sub = robot.events(self._on_event)
 
     def close(self) -> None:
         self._events_sub.close()
+
+    # --- the robot's own joint limits ---------------------------------------------------
+
+    def joint_limits(self) -> dict[str, tuple[float, float]]:
+        """Each joint's range (rad) from the URDF the gateway serves on
+        ``_gateway/robot_description`` (the robot's own description, not this
+        package's); empty when it serves none (``limits_source`` says why)."""
+        if self._limits is None:
+            self._limits, self.limits_source = self._read_limits()
+        return self._limits
+
+    def _read_limits(self) -> tuple[dict[str, tuple[float, float]], str]:
+        key = gateway_key("robot_description", self.robot.node.namespace)
+        try:
+            urdf = self.robot.node.query(key, String, None, self.options.timeout).data
+            root = ET.fromstring(urdf)
+        except (GatewayError, ET.ParseError) as e:
+            return {}, f"no robot description on _gateway/robot_description ({e})"
+        out = {}
+        for j in root.iter("joint"):
+            lim = j.find("limit")
+            name = j.get("name", "")
+            if name in JOINT_INDEX and lim is not None and j.get("type") == "revolute":
+                out[name] = (float(lim.get("lower", "nan")), float(lim.get("upper", "nan")))
+        return out, f"the URDF of _gateway/robot_description ({len(out)} joints)"
 
     # --- what the gateway serves ------------------------------------------------------
 

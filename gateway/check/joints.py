@@ -13,10 +13,9 @@ import numpy as np
 from schemas import JOINT_NAMES
 from schemas.joints import EFFORT_RANGE, POSITION_RANGE, VELOCITY_RANGE
 
-from ..robot.description import BY_JOINT
 from .context import Context, poll
 from .fields import finite_within, length, messages
-from .registry import CheckFailed, check
+from .registry import CheckFailed, Skip, check
 
 J = "1. Low-level joints"
 FEEDBACK = "/feedback/joint"
@@ -54,18 +53,21 @@ def feedback_ranges(ctx: Context) -> str:
     return f"{len(ms)} messages in range"
 
 
-@check("joints.limits", f"{J}; the robot's joint limits (docs/cli.md)")
+@check("joints.limits", f"{J}; the robot's own joint limits (its URDF)")
 def limits(ctx: Context) -> str:
-    """Every joint stands within its own limits (the robot description's range, within
-    0.02 rad)."""
+    """Every joint stands within its own limits, as the URDF the gateway serves says
+    (within 0.02 rad)."""
     ctx.need(FEEDBACK)
+    ranges = ctx.joint_limits()
+    if not ranges:
+        raise Skip(f"{ctx.limits_source}: only the document's ranges are checked")
     ms = messages(ctx.sample(FEEDBACK))
     for m in ms:
         for n, q in zip(m.name, m.position, strict=False):
-            lo, hi = BY_JOINT[n].range if n in BY_JOINT else POSITION_RANGE
+            lo, hi = ranges.get(n, POSITION_RANGE)
             if not lo - LIMIT_TOL <= q <= hi + LIMIT_TOL:
                 raise CheckFailed(f"{FEEDBACK}: {n} at {q:.4f} rad, its range [{lo}, {hi}]")
-    return f"{len(ms)} messages within the joints' limits"
+    return f"{len(ms)} messages within the limits of {ctx.limits_source}"
 
 
 def _refused(ctx: Context, payload: bytes, code: str, field: str) -> str:
@@ -104,16 +106,18 @@ def refuse_wrong_type(ctx: Context) -> str:
 # --- motion -----------------------------------------------------------------------------
 
 
-def step_inward(q: float, joint: str, step: float = STEP) -> float:
-    """``q`` moved by ``step`` towards the middle of the joint's range (always safe)."""
-    lo, hi = BY_JOINT[joint].range
+def step_inward(ctx: Context, q: float, joint: str, step: float = STEP) -> float:
+    """``q`` moved by ``step`` towards the middle of the joint's range (the robot's
+    URDF), or towards 0 where the gateway serves no URDF (0 is within every joint's
+    range, so the way there is too)."""
+    lo, hi = ctx.joint_limits().get(joint, (0.0, 0.0))
     return q + step if q < (lo + hi) / 2 else q - step
 
 
 def _there_and_back(ctx: Context, part: Any, label: str) -> str:
     ctx.need_motion(COMMAND, FEEDBACK)
     start = np.array(part.q)
-    target = np.array([step_inward(q, n) for q, n in zip(start, part.joints, strict=True)])
+    target = np.array([step_inward(ctx, q, n) for q, n in zip(start, part.joints, strict=True)])
     t = ctx.options.timeout
     idx = [JOINT_NAMES.index(n) for n in part.joints]
 

@@ -227,7 +227,7 @@ def _group_there_and_back(ctx: Context, group: str) -> str:
     ctx.need_motion(MOVE, STATE)
     start = _q(ctx, group)
     joints = MOTION_GROUPS[group]
-    target = np.array([step_inward(q, n, STEP) for q, n in zip(start, joints, strict=True)])
+    target = np.array([step_inward(ctx, q, n, STEP) for q, n in zip(start, joints, strict=True)])
     ids = []
     for goal, what in ((target, "out"), (start, "back")):
         fb: list[MoveRobot_Feedback] = []
@@ -303,7 +303,7 @@ def stop_move(ctx: Context) -> str:
     group = "Primary"
     start = _q(ctx, group)
     out = np.array(
-        [step_inward(q, n, 2 * STEP) for q, n in zip(start, MOTION_GROUPS[group], strict=True)]
+        [step_inward(ctx, q, n, 2 * STEP) for q, n in zip(start, MOTION_GROUPS[group], strict=True)]
     )
     with _slowly(ctx):
         queued = [_move(ctx, "MoveJoint", group, t.tolist()) for t in (out, start, out, start)]
@@ -340,7 +340,7 @@ def cancel(ctx: Context) -> str:
     group = "Secondary"
     start = _q(ctx, group)
     out = np.array(
-        [step_inward(q, n, STEP) for q, n in zip(start, MOTION_GROUPS[group], strict=True)]
+        [step_inward(ctx, q, n, STEP) for q, n in zip(start, MOTION_GROUPS[group], strict=True)]
     )
     seen: dict[str, set[int]] = {}
     lock = threading.Lock()
@@ -415,7 +415,7 @@ def stream(ctx: Context) -> str:
     group = "Primary"
     start = _q(ctx, group)
     target = start.copy()
-    target[0] = step_inward(start[0], MOTION_GROUPS[group][0], 0.03)
+    target[0] = step_inward(ctx, start[0], MOTION_GROUPS[group][0], 0.03)
     rid, ev, gap = _stream_once(ctx, start, target)
     retried = ""
     if ev is not None and gap > STALL_S:
