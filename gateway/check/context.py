@@ -245,10 +245,17 @@ class Context:
                 for e in ENDPOINTS
                 if e.kind == "pub" and (e.qos == IMAGE_QOS) == images and self.available(e.name)
             ]
-            out.update(self._sample_window([e.name for e in topics], keep_all=not images))
+            # (a renderer may take a while to start rendering once watched)
+            out.update(
+                self._sample_window(
+                    [e.name for e in topics], keep_all=not images, patience=2.0 if images else 1.0
+                )
+            )
         return out
 
-    def _sample_window(self, names: list[str], keep_all: bool) -> dict[str, Sample]:
+    def _sample_window(
+        self, names: list[str], keep_all: bool, patience: float = 1.0
+    ) -> dict[str, Sample]:
         """Sample ``names`` at once until ``duration`` s of robot time have passed (by
         the stamps of any of them) and each has three messages (a rate needs two
         intervals), or ``timeout``."""
@@ -256,7 +263,7 @@ class Context:
         subs = [self.robot.subscribe(n, self._locked(s.add), keep=1) for n, s in out.items()]
         try:
             t0 = time.monotonic()
-            deadline = t0 + max(self.options.timeout, 2 * self.options.duration)
+            deadline = t0 + patience * max(self.options.timeout, 2 * self.options.duration)
 
             def done() -> bool:
                 with self._lock:
