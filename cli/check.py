@@ -31,6 +31,9 @@ rgw check --only 'joints.*' --only gateway  # some domains (a glob, or a domain 
 rgw check --skip 'rates.*' --junit check.xml
 rgw check -e 192.168.1.20:7447 -n r1 --json | jq '.checks[] | select(.status == "fail")'
 rgw check --list                            # the checks, no gateway needed
+
+exit status: 0 no check failed (skipped ones included), 1 a check failed,
+2 --only/--skip select nothing or --rate is malformed, 6 no gateway (docs/check.md)
 """
 
 
@@ -56,10 +59,19 @@ def register(sub: Subparsers) -> None:
         "watchdog stop it (about 5 cm): leave 0.5 m clear around it",
     )
     c.add_argument(
-        "--only", action="append", default=[], metavar="PATTERN", help="run only these checks"
+        "--only",
+        action="append",
+        default=[],
+        metavar="PATTERN",
+        help="run only these checks: a glob on the name ('wholebody.refuse_*') or a domain "
+        "('joints'); repeatable",
     )
     c.add_argument(
-        "--skip", action="append", default=[], metavar="PATTERN", help="leave these checks out"
+        "--skip",
+        action="append",
+        default=[],
+        metavar="PATTERN",
+        help="leave these checks out (as --only); repeatable",
     )
     c.add_argument("--json", action="store_true", help="the report as JSON")
     c.add_argument("--junit", metavar="FILE", help="also write the report as JUnit XML")

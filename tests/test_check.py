@@ -178,6 +178,9 @@ def none_gateway(tmp_path_factory: pytest.TempPathFactory) -> Iterator[GatewayPr
         gp.stop()
 
 
+# a gateway to start (the module fixture) and a run: more than the default on a
+# loaded machine
+@pytest.mark.timeout(2 * RUN_TIMEOUT)
 def test_without_a_robot_motion_fails_as_unavailable(none_gateway: GatewayProcess) -> None:
     code, rep = report(none_gateway.locator, "--allow-motion", "--allow-base")
     assert code == 1
@@ -196,6 +199,7 @@ def test_without_a_robot_motion_fails_as_unavailable(none_gateway: GatewayProces
     assert rows["gateway.size_first"]["status"] == "pass"
 
 
+@pytest.mark.timeout(2 * RUN_TIMEOUT)
 def test_the_exit_status_and_the_table(none_gateway: GatewayProcess) -> None:
     """Read-only against a gateway without a robot: nothing fails (what cannot be checked
     is skipped, saying why); the table has one row per check."""
@@ -235,6 +239,9 @@ def read_only(tmp_path_factory: pytest.TempPathFactory) -> Iterator[GatewayProce
         gp.stop()
 
 
+# a gateway to start (the module fixture) and a run: more than the default on a
+# loaded machine
+@pytest.mark.timeout(2 * RUN_TIMEOUT)
 def test_a_read_only_gateway_fails_motion_clearly(read_only: GatewayProcess) -> None:
     code, rep = report(
         read_only.locator, "--allow-motion", "--allow-base",
@@ -248,6 +255,7 @@ def test_a_read_only_gateway_fails_motion_clearly(read_only: GatewayProcess) -> 
             assert c["status"] == "pass", c
 
 
+@pytest.mark.timeout(2 * RUN_TIMEOUT)
 def test_rates_against_the_declared_ones(read_only: GatewayProcess) -> None:
     """The sim runs /feedback/joint at 100 Hz and says so on _gateway/info: measured
     against that, it passes; against the owner's 200 (``--rate``), it fails."""
