@@ -71,6 +71,26 @@ def _pinocchio(o: PinocchioOptions) -> Backend:
     )
 
 
+class Ros2Options(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """``rgw serve --backend ros2 -o KEY=VALUE``: the robot's own ROS 2 system."""
+
+    domain_id: Annotated[int, msgspec.Meta(ge=0, le=232)] | None = None  # None: ROS_DOMAIN_ID
+    namespace: str = ""  # the robot's ROS namespace
+    ros_names: Literal["plain", "sim"] = "plain"  # sim: a vendor simulator's twins
+    service_timeout: Annotated[float, msgspec.Meta(gt=0)] = 30.0  # s for a robot's answer
+
+
+def _ros2(o: Ros2Options) -> Backend:
+    from .ros2 import make  # rclpy loads only when asked for
+
+    return make(
+        domain_id=o.domain_id,
+        namespace=o.namespace,
+        ros_names=o.ros_names,
+        service_timeout=o.service_timeout,
+    )
+
+
 def _none(o: NoOptions) -> Backend:
     return NullBackend()
 
@@ -93,10 +113,19 @@ pinocchio: Final = BackendPlugin(
     requires=("pinocchio", "ruckig"),
 )
 
+ros2: Final = BackendPlugin(
+    build=_ros2,
+    options=Ros2Options,
+    summary="the robot's own ROS 2 system, relayed (an rclpy node on its graph)",
+    extra="ros2",
+    requires=("rclpy",),
+)
+
 #: the entry points pyproject.toml declares, for an install whose metadata predates them
 #: (an editable install made before; ``gateway.plugins.load``)
 BUILTIN: Final = {
     "none": "backends.plugins:none",
     "mujoco": "backends.plugins:mujoco",
     "pinocchio": "backends.plugins:pinocchio",
+    "ros2": "backends.plugins:ros2",
 }

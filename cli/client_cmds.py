@@ -128,6 +128,8 @@ def cmd_info(args: argparse.Namespace) -> int:
         f"namespace {ns}, encoding {info.encoding}"
         + (f", state in {info.state_dir}" if info.state_dir else "")
     )
+    if info.upstream:
+        console.print(f"in front of: {info.upstream}", markup=False)
     table = Table(box=None, pad_edge=False, show_edge=False)
     for col in ("NAME", "KIND", "TYPE", "AVAILABLE"):
         table.add_column(col, no_wrap=True)

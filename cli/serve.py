@@ -30,6 +30,7 @@ rgw serve                       # the gateway on {DEFAULT_ENDPOINT}, no robot
 rgw serve --backend mujoco --namespace r1 --names plain --listen tcp/127.0.0.1:7448
 rgw serve --backend mujoco -o speed=2 -o end_effector=grippers   # the backend's options
 rgw serve --backend list        # the installed backends and their options
+ROS_DOMAIN_ID=61 rgw serve --backend ros2   # in front of the robot's own ROS 2 system
 """
 SIM_EXAMPLES = f"""
 rgw sim                         # the simulated robot on {DEFAULT_ENDPOINT}
@@ -381,6 +382,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
             backend = plugin.build(options)
         except ValueError as e:
             raise CliError(f"--backend {args.backend}: {e}", USAGE) from None
+        except RuntimeError as e:  # what it faces is not there (ros2: no ROS graph)
+            raise CliError(f"--backend {args.backend}: {e}", CANNOT_SERVE) from None
     names: Profile = args.names or ("sim" if backend.clock == "sim" else "plain")
     import zenoh
 
@@ -439,6 +442,27 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return OK
 
 
+def refuse_loop(locs: list[str], namespace: str, timeout: float) -> None:
+    """USAGE when the gateway at ``locs`` is itself a node of this ROS graph (``rgw serve
+    --backend ros2`` on this domain and namespace): bridging it back would feed the
+    robot's own topics and commands round in a loop."""
+    from gateway.client import connect
+
+    with connect(locs, namespace=namespace, timeout=timeout) as robot:
+        info = robot.info
+    domain = int(os.environ.get("ROS_DOMAIN_ID") or 0)
+    ros_ns = f"/{namespace}" if namespace else ""
+    if info.ros_domain_id == domain and info.ros_namespace == ros_ns:
+        raise CliError(
+            f"rgw ros2-bridge: the gateway at {', '.join(locs)} is in front of this ROS 2 "
+            f"graph itself (backend {info.backend}, ROS domain {domain}"
+            + (f", namespace {ros_ns}" if ros_ns else "")
+            + "): bridging it back would loop every topic and command; use another "
+            "ROS_DOMAIN_ID or --namespace",
+            USAGE,
+        )
+
+
 def cmd_ros2_bridge(args: argparse.Namespace) -> int:
     from .common import locators, probe, timeout_of
     from .extras import require
@@ -448,6 +472,7 @@ def cmd_ros2_bridge(args: argparse.Namespace) -> int:
 
     locs = locators(args)
     probe(locs, timeout_of(args))
+    refuse_loop(locs, args.namespace, timeout_of(args))
     bridge = Bridge(locs, namespace=args.namespace, timeout=timeout_of(args))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -54,6 +54,10 @@ class Hub(Protocol):
     def now(self) -> Time:
         """The backend clock."""
 
+    def watched(self, name: str) -> bool:
+        """Whether any Zenoh subscriber matches topic ``name`` now (a backend that
+        relays an expensive stream, a camera, asks for it only while someone watches)."""
+
     def tap(self, name: str, fn: Callable[[msgspec.Struct], None]) -> None:
         """Call ``fn(msg)`` with each message published on topic ``name``, in the
         publisher's thread (keep it short: queue the message and return); on a command
@@ -140,6 +144,11 @@ class Backend(Provider):
 
     name: str = "backend"
     clock: Literal["sim", "wall"] = "wall"
+    #: what a relaying backend stands in front of, in words (``_gateway/info.upstream``)
+    upstream: str = ""
+    #: the ROS 2 domain and namespace a relaying backend is a node of (-1: none)
+    ros_domain_id: int = -1
+    ros_namespace: str = ""
 
     def now(self) -> Time:
         return Time.now()

@@ -85,6 +85,8 @@ class Gateway:
         self.read_only = read_only
         self.state_dir = state_dir
         companions = backend.companions(state_dir)
+        if providers is None and Supervisor.provides <= backend.provides:
+            providers = []  # the robot's own supervisor, forwarded by the backend
         if providers is None:
             nodes = next((p for p in companions if isinstance(p, NodeHost)), None)
             providers = [
@@ -129,6 +131,10 @@ class Gateway:
             self._tf.observe(name, msg)
         for fn in self._taps.get(name, ()):
             fn(msg)
+
+    def watched(self, name: str) -> bool:
+        pub = self._publishers.get(name)
+        return pub is not None and pub.matching
 
     def tap(self, name: str, fn: Callable[[msgspec.Struct], None]) -> None:
         self._taps.setdefault(name, []).append(fn)
@@ -312,6 +318,9 @@ class Gateway:
             endpoints=eps,
             read_only=self.read_only,
             state_dir=str(self.state_dir.absolute()) if self.state_dir else "",
+            upstream=self.backend.upstream,
+            ros_domain_id=self.backend.ros_domain_id,
+            ros_namespace=self.backend.ros_namespace,
         )
 
     def _available(self, name: str) -> bool:

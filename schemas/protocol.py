@@ -23,7 +23,7 @@ from .joints import JOINT_NAMES
 from .std import Header, Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.18"
+CONTRACT_VERSION: Final = "1.19"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -177,6 +177,13 @@ class GatewayInfo(Lenient):
     read_only: bool = False
     #: where the gateway keeps what survives a restart (start-up mode, maps); "" if none
     state_dir: str = ""
+    #: what a relaying backend stands in front of, in words (``--backend ros2``: the
+    #: ROS 2 domain and what a real robot has no counterpart of); "" for the simulator
+    upstream: str = ""
+    #: the ROS 2 domain and namespace the backend is a node of (``--backend ros2``),
+    #: -1 for none: ``rgw ros2-bridge`` refuses to bridge such a gateway back onto them
+    ros_domain_id: int = -1
+    ros_namespace: str = ""
 
 
 # --- types of an endpoint ----------------------------------------------------------------

@@ -149,7 +149,7 @@ def test_installed_wheel_declares_the_backends_as_entry_points(installed: Path) 
     )
     r = _run(installed, str(_venv_python(installed)), "-c", script)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.strip() == "['mujoco', 'none', 'pinocchio']"
+    assert r.stdout.strip() == "['mujoco', 'none', 'pinocchio', 'ros2']"
     r = _run(installed, str(installed / "bin" / "rgw"), "serve", "--backend", "list")
     assert r.returncode == 0, r.stderr
     assert "pinocchio: the 20 joints integrated with Pinocchio" in r.stdout

@@ -76,6 +76,12 @@ class Publisher:
     def put(self, msg: object) -> None:
         self._pub.put(self._codec.encode(msg, self._fmt))
 
+    @property
+    def matching(self) -> bool:
+        """Whether any subscriber matches this key now (Zenoh's matching status)."""
+        status = self._pub.matching_status  # a MatchingStatus (the stubs say bool)
+        return bool(getattr(status, "matching", status))
+
     def put_bytes(self, payload: bytes) -> None:
         self._pub.put(payload)
 
