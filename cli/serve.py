@@ -332,6 +332,10 @@ def checked_backend(args: argparse.Namespace) -> tuple[Any, Any]:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
+    from .shutdown import Shutdown
+
+    # first, so that a signal at any moment of the start-up stops it (cli/shutdown.py)
+    stop = Shutdown(f"rgw {args.command}").install().stop
     plugin: Any = None
     if args.command == "sim":
         from .extras import require
@@ -406,9 +410,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise CliError(f"--zenoh-config: {e}", CANNOT_SERVE) from None
     except zenoh.ZError as e:
         raise CliError(f"cannot serve on {', '.join(listen)}: {plain(e)}", CANNOT_SERVE) from None
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    except Exception as e:  # a part that did not start (the estimators' process, say)
+        raise CliError(f"rgw {args.command}: the gateway did not start: {e}", FAILED) from None
+    if stop.is_set():  # a signal during the start-up
+        gw.close()
+        return OK
     try:
         cameras = wait_for_cameras(backend, stop)
     except CliError:

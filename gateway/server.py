@@ -115,7 +115,11 @@ class Gateway:
         self._declare()
         tree = backend.frame_tree()
         self._tf = TfPublisher(self.node, tree, self.now) if tree is not None else None
-        self._start_providers()
+        try:
+            self._start_providers()
+        except BaseException:  # a part that did not start: nothing is left running
+            self.close()
+            raise
 
     # --- Hub, for providers ---------------------------------------------------------
 

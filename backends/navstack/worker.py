@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from gateway import children
+
 log = logging.getLogger("robot_gateway.navstack")
 
 MAP_PERIOD_S = 1.0
@@ -130,7 +132,12 @@ class EngineProcess:
             pass_fds=[theirs.fileno()],
             env=env,
             stdin=subprocess.DEVNULL,
+            # its own process group: a terminal's Ctrl-C reaches the gateway, which
+            # closes this process in order, and not this one in the middle of its
+            # imports; it exits by itself when the socket closes (the gateway died)
+            process_group=0,
         )
+        children.register(self._proc)
         theirs.close()
         self._sock = mine
         conn = Connection(os.dup(mine.fileno()))
@@ -145,9 +152,15 @@ class EngineProcess:
         self._closed = False
         self._thread = threading.Thread(target=self._receive, name="navstack-recv", daemon=True)
         self._thread.start()
-        if not self._ready.wait(start_timeout):
-            self.close()
-            raise EngineError(f"the estimators' process did not start in {start_timeout} s")
+        deadline = time.monotonic() + start_timeout
+        while not self._ready.wait(0.05):
+            rc = self._proc.poll()
+            if rc is not None:  # died while starting: said at once, not after the timeout
+                self.close()
+                raise EngineError(f"the estimators' process exited with code {rc} while starting")
+            if time.monotonic() > deadline:
+                self.close()
+                raise EngineError(f"the estimators' process did not start in {start_timeout} s")
 
     @property
     def pid(self) -> int:
@@ -207,6 +220,8 @@ class EngineProcess:
     def close(self) -> None:
         if self._closed and self._proc.poll() is not None:
             return
+        if not self._ready.is_set():  # still in its imports: nothing to finish
+            self._proc.kill()
         self.send("quit")
         self._closed = True
         try:

@@ -27,6 +27,7 @@ from typing import IO, Any
 import msgspec
 import mujoco
 
+from gateway import children
 from gateway.robot.cameras import TOPICS, Rig
 
 from .feed import StateFeed
@@ -135,7 +136,9 @@ class SimCameras:
             stdout=subprocess.PIPE,
             stderr=self.stderr,
             env=env,
+            process_group=0,  # a terminal's Ctrl-C is the gateway's to act on (cli/shutdown.py)
         )
+        children.register(self.proc)
         blob = msgspec.msgpack.encode(settings)
         assert self.proc.stdin is not None
         self.proc.stdin.write(b"%d\n" % len(blob) + blob)

@@ -1,0 +1,154 @@
+"""Ctrl-C at any moment of the start-up: ``rgw sim`` (and its children) gone within 5 s.
+
+Starts ``rgw sim`` in a process group of its own, waits until ``_gateway/info``
+answers, waits ``delay`` more seconds and sends SIGINT to that group (what a terminal's
+Ctrl-C does), then measures how long until the gateway's process and every process it
+started have exited. The grid: each delay in ``--delays`` ``--repeat`` times.
+
+    .venv/bin/python bench/shutdown.py                      # 0 0.1 0.3 0.5 1 2 s, 5 times
+    .venv/bin/python bench/shutdown.py --delays 0 1 --repeat 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import psutil
+import zenoh
+
+ROOT = Path(__file__).resolve().parents[1]
+LIMIT_S = 5.0
+
+
+@dataclass
+class Outcome:
+    delay: float
+    exit_s: float  # from the signal until the gateway and all its children were gone
+    code: int | None
+    stragglers: list[int]  # pids still alive at the limit (killed by the bench)
+    log: str
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def info_answers(session: zenoh.Session) -> bool:
+    return any(r.ok is not None for r in session.get("_gateway/info", timeout=0.5))
+
+
+def one(delay: float, *extra: str, start_timeout: float = 120.0) -> Outcome:
+    """One start, one group SIGINT ``delay`` s after info answers."""
+    port = free_port()
+    with tempfile.TemporaryDirectory() as state:
+        log_path = Path(state) / "gateway.log"
+        with log_path.open("w") as log:
+            proc = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "cli.main",
+                    "sim",
+                    "--listen",
+                    f"tcp/127.0.0.1:{port}",
+                    "--state-dir",
+                    state,
+                    *extra,
+                ],
+                cwd=ROOT,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,  # its own group: the Ctrl-C goes to it alone
+            )
+        conf = zenoh.Config()
+        conf.insert_json5("mode", '"client"')
+        conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        seen: set[int] = set()
+        try:
+            deadline = time.monotonic() + start_timeout
+            session = None
+            while session is None:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError(f"rgw sim did not start: {log_path.read_text()[-2000:]}")
+                try:
+                    session = zenoh.open(conf)
+                except zenoh.ZError:
+                    time.sleep(0.1)
+            try:
+                while not info_answers(session):
+                    if proc.poll() is not None or time.monotonic() > deadline:
+                        raise RuntimeError(f"no info: {log_path.read_text()[-2000:]}")
+            finally:
+                session.close()
+            t_sig = time.monotonic() + delay
+            me = psutil.Process(proc.pid)
+            while time.monotonic() < t_sig:  # note the children as they appear
+                seen.update(c.pid for c in me.children(recursive=True))
+                time.sleep(0.01)
+            seen.update(c.pid for c in me.children(recursive=True))
+            os.killpg(proc.pid, signal.SIGINT)  # the group this bench started
+            t0 = time.monotonic()
+            code = None
+            while time.monotonic() - t0 < LIMIT_S + 5:
+                code = proc.poll()
+                alive = [p for p in seen if psutil.pid_exists(p) and _running(p)]
+                if code is not None and not alive:
+                    break
+                time.sleep(0.01)
+            exit_s = time.monotonic() - t0
+            stragglers = [p for p in seen if psutil.pid_exists(p) and _running(p)]
+            if proc.poll() is None:
+                stragglers.append(proc.pid)
+            return Outcome(delay, exit_s, proc.poll(), stragglers, log_path.read_text()[-3000:])
+        finally:
+            for pid in [*seen, proc.pid]:  # only what this run started
+                if psutil.pid_exists(pid) and _running(pid):
+                    os.kill(pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+
+
+def _running(pid: int) -> bool:
+    try:
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--delays", type=float, nargs="+", default=[0, 0.1, 0.3, 0.5, 1, 2])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("extra", nargs="*", help="more rgw sim arguments (after --)")
+    a = ap.parse_args()
+    print(f"load average {os.getloadavg()[0]:.1f}; limit {LIMIT_S} s")
+    worst = 0.0
+    failures = 0
+    for d in a.delays:
+        times = []
+        for _ in range(a.repeat):
+            o = one(d, *a.extra)
+            times.append(o.exit_s)
+            worst = max(worst, o.exit_s)
+            if o.exit_s > LIMIT_S or o.stragglers:
+                failures += 1
+                print(f"  delay {d}: {o.exit_s:.2f} s, stragglers {o.stragglers}\n{o.log}")
+        print(f"delay {d:4.1f} s: exit {min(times):.2f} .. {max(times):.2f} s over {a.repeat}")
+    print(f"worst {worst:.2f} s; {failures} runs over {LIMIT_S} s or with a child left")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,61 @@
+"""A Ctrl-C at any moment of the start-up stops ``rgw sim`` and its children within 5 s.
+
+A terminal's Ctrl-C is a SIGINT to the process group: before, one sent within a second
+of ``_gateway/info`` answering killed the estimators' process in the middle of its
+imports and left the gateway running 30 s later. Here a few moments of the start-up
+(the full grid of delays, 5 times each, is ``bench/shutdown.py``; docs/performance.md)."""
+
+from __future__ import annotations
+
+import pytest
+
+from bench.shutdown import LIMIT_S, one
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("delay", [0.0, 0.3, 1.0])
+def test_a_group_sigint_during_the_start_up_stops_everything_within_5_s(delay: float) -> None:
+    o = one(delay, "--no-cameras")
+    assert not o.stragglers, f"left running: {o.stragglers}\n{o.log}"
+    assert o.exit_s < LIMIT_S, f"{o.exit_s:.2f} s\n{o.log}"
+    assert "Traceback" not in o.log, o.log
+
+
+def test_an_estimators_process_that_dies_while_starting_is_reported_at_once() -> None:
+    """Killed in the middle of its imports, the child is reported as such within
+    seconds (it was waited for 60 s before), and the error names its exit code."""
+    import os
+    import signal
+    import threading
+    import time
+
+    import psutil
+
+    from backends.navstack.worker import EngineError, EngineProcess
+
+    box: list[BaseException] = []
+
+    def start() -> None:
+        try:
+            EngineProcess(lambda *_: None, lambda *_: None, start_timeout=60.0).close()
+        except BaseException as e:
+            box.append(e)
+
+    t = threading.Thread(target=start)
+    t0 = time.monotonic()
+    t.start()
+    me = psutil.Process()
+    child = None
+    while child is None and time.monotonic() - t0 < 30:
+        child = next(
+            (c for c in me.children() if "backends.navstack.worker" in " ".join(c.cmdline())),
+            None,
+        )
+        time.sleep(0.005)
+    assert child is not None
+    os.kill(child.pid, signal.SIGKILL)  # the child this test's EngineProcess started
+    t.join(timeout=20)
+    assert not t.is_alive()
+    assert box and isinstance(box[0], EngineError), box
+    assert "exited with code -9 while starting" in str(box[0])
+    assert time.monotonic() - t0 < 30
