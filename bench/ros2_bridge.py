@@ -1,18 +1,22 @@
-"""The rclpy bridge against native rclpy, in the same run.
+"""The rclpy bridge on the simulator's real feedback, against native rclpy, in one run.
 
-    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=42 python bench/ros2_bridge.py
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=42 python bench/ros2_bridge.py [SECONDS]
 
-* latency of ``/feedback/joint_sim`` (JointState, 20 joints) from publication to a ROS 2
-  subscriber's callback: through the gateway and the bridge (Zenoh publication, bridge,
-  DDS) against a native rclpy publisher on the same DDS, at 200 Hz, interleaved (the
-  native message half a period after the gateway's, so that neither waits on the other);
-* the age of 640x480 rgb8 images at 60 Hz offered, through the bridge and native.
+``rgw sim --no-cameras`` and ``rgw ros2-bridge`` run as deployed, each in a process of
+its own; so does a native rclpy publisher (the baseline, as a ROS driver of the robot
+would be), publishing the same 20-joint JointState at 200 Hz on its own topic. This
+process listens, with the middleware's own stamps (rclpy's ``MessageInfo``: the DDS
+writer's ``source_timestamp`` and the reader's ``received_timestamp``, the system clock
+of this one machine):
 
-The gateway (no robot: this script publishes for it) and the ROS nodes run in this
-process; the bridge runs as deployed, ``rgw ros2-bridge`` in a process of its own.
-``time.perf_counter`` is CLOCK_MONOTONIC, one clock for every process, so the stamp in
-``header.stamp`` gives the age at the subscriber. The bridge's log is checked for
-errors and for a clean exit at the end.
+* native: ``received - source`` of ``/bench/joint_native``, the DDS hop alone;
+* through the bridge: ``/feedback/joint_sim``, each message matched by its header stamp
+  with the same message received over Zenoh by this process (a Zenoh subscriber beside
+  the bridge's, on the same host): ``received - zenoh`` is what the bridge path costs
+  from the moment the sample is on the Zenoh side, and ``source - zenoh`` the bridge's
+  own added delay (decode, convert, publish) before DDS carries it.
+
+The bridge's log is checked for errors and for a clean exit at the end.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -32,17 +37,15 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from sensor_msgs.msg import Image as RosImage
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState as RosJointState
 
 import schemas as S
-from backends import NullBackend
 from bench.common import machine
-from gateway.server import Gateway
+from gateway.client import connect
 
 ROOT = Path(__file__).resolve().parent.parent
-
+RATE = 200.0
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: The listener keeps more than the publishers' depth, so that a stall of this (shared)
 #: machine is not counted against either path as a drop.
@@ -55,26 +58,17 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def stamp_now() -> S.Time:
-    ns = time.perf_counter_ns()
-    return S.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+class Stamps:
+    """What one subscription saw: header stamp -> (source_timestamp, received_timestamp)
+    in ns, from the middleware."""
 
+    def __init__(self, node: Node, topic: str) -> None:
+        self.by_stamp: dict[tuple[int, int], tuple[int, int]] = {}
+        node.create_subscription(RosJointState, topic, self._on, LISTEN)
 
-def age(msg: object) -> float:
-    st = msg.header.stamp  # type: ignore[attr-defined]
-    return time.perf_counter() - (st.sec + st.nanosec * 1e-9)
-
-
-class Listener:
-    def __init__(self, node: Node, cls: object, topic: str, qos: QoSProfile) -> None:
-        self.lat: list[float] = []
-        self.count = 0
-        self.node = node
-        node.create_subscription(cls, topic, self._on, qos)
-
-    def _on(self, msg: object) -> None:
-        self.lat.append(age(msg))
-        self.count += 1
+    def _on(self, msg: Any, info: Any) -> None:
+        st = msg.header.stamp
+        self.by_stamp[(st.sec, st.nanosec)] = (info["source_timestamp"], info["received_timestamp"])
 
 
 def spin(executor: SingleThreadedExecutor, stop: threading.Event) -> None:
@@ -85,140 +79,142 @@ def spin(executor: SingleThreadedExecutor, stop: threading.Event) -> None:
             return
 
 
-def native_publisher(t0: float, n: int, rate: float, t1: float, frames: int) -> None:
-    """The baseline, in a process of its own as a native ROS driver would be: JointState
-    at ``t0 + (k + 0.5) / rate``, then images at ``t1 + (k + 0.5) / 60``."""
+def native_publisher(t0: float, seconds: float) -> None:
+    """The baseline, in a process of its own: JointState at RATE from wall time ``t0``
+    (time.time) for ``seconds``; each message's stamp is its sequence number."""
     rclpy.init()
     node = Node("bench_native")
-    joints = node.create_publisher(RosJointState, "/bench/joint_native", RELIABLE)
-    images = node.create_publisher(RosImage, "/bench/image_native", qos_profile_sensor_data)
+    pub = node.create_publisher(RosJointState, "/bench/joint_native", RELIABLE)
     names = list(S.JOINT_NAMES)
-    for k in range(n):
+    for k in range(int(seconds * RATE)):
         m = RosJointState(name=names, position=[0.1] * 20, velocity=[0.0] * 20, effort=[0.0] * 20)
-        time.sleep(max(0.0, t0 + (k + 0.5) / rate - time.perf_counter()))
-        st = stamp_now()
-        m.header.stamp.sec, m.header.stamp.nanosec = st.sec, st.nanosec
-        joints.publish(m)
-    data = bytes(640 * 480 * 3)
-    for k in range(frames):
-        time.sleep(max(0.0, t1 + (k + 0.5) / 60 - time.perf_counter()))
-        images.publish(_ros_image(data))
+        m.header.stamp.sec, m.header.stamp.nanosec = k, 0
+        time.sleep(max(0.0, t0 + (k + 0.5) / RATE - time.time()))
+        pub.publish(m)
     time.sleep(0.5)
     node.destroy_node()
     rclpy.shutdown()
 
 
-def main() -> None:
-    n, rate, frames = 2000, 200.0, 200
-    rclpy.init()
-    port = free_port()
-    gw = Gateway(NullBackend(), listen=[f"tcp/127.0.0.1:{port}"], names="sim")
-    # the null backend publishes nothing: this benchmark publishes for it
-    joint_pub = gw.node.publisher("/feedback/joint_sim", "state")
-    image_pub = gw.node.publisher("/camera/left_eye", "image")
-    log_path = Path(os.environ.get("TMPDIR", "/tmp")) / f"rgw-bench-bridge-{os.getpid()}.log"
+def start(args: list[str], log_path: Path) -> tuple[subprocess.Popen[bytes], Any]:
     log = log_path.open("w")
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    bridge = subprocess.Popen(
-        [sys.executable, "-m", "cli.main", "ros2-bridge", "--connect", f"tcp/127.0.0.1:{port}"],
-        cwd=ROOT,
-        env=env,
-        stdout=log,
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cli.main", *args], cwd=ROOT, env=env, stdout=log,
         stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    return proc, log
+
+
+def stop(proc: subprocess.Popen[bytes], log: Any) -> int:
+    """End a process this script started, by its pid; its exit status."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    log.close()
+    return proc.returncode
+
+
+def pct(a: np.ndarray) -> str:
+    p90, p99 = np.percentile(a, 90), np.percentile(a, 99)
+    return f"median {np.median(a):.0f} us, p90 {p90:.0f}, p99 {p99:.0f}"
+
+
+def main() -> None:
+    seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
+    tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f"rgw-bench-bridge-{os.getpid()}"
+    tmp.mkdir(parents=True, exist_ok=True)
+    port = free_port()
+    where = f"tcp/127.0.0.1:{port}"
+    sim, sim_log = start(
+        ["sim", "--no-cameras", "--listen", where, "--state-dir", str(tmp / "state")],
+        tmp / "sim.log",
     )
-    deadline = time.monotonic() + 60
-    while "endpoints bridged" not in log_path.read_text():
-        assert bridge.poll() is None and time.monotonic() < deadline, log_path.read_text()
-        time.sleep(0.05)
+    bridge = bridge_log = None
+    rclpy.init()
     sub_node = Node("bench_listener")
     ex = SingleThreadedExecutor()
     ex.add_node(sub_node)
-    stop = threading.Event()
-    spinner = threading.Thread(target=spin, args=(ex, stop), daemon=True)
-    spinner.start()
-    via_bridge = Listener(sub_node, RosJointState, "/feedback/joint_sim", LISTEN)
-    native = Listener(sub_node, RosJointState, "/bench/joint_native", LISTEN)
-    img_bridge = Listener(sub_node, RosImage, "/camera/left_eye", qos_profile_sensor_data)
-    img_native = Listener(sub_node, RosImage, "/bench/image_native", qos_profile_sensor_data)
-    t0 = time.perf_counter() + 4.0  # discovery, and the bridge's Zenoh subscriptions on demand
-    t1 = t0 + n / rate + 1.0
-    native_proc = subprocess.Popen(
-        [sys.executable, __file__, "--native", *map(str, (t0, n, rate, t1, frames))],
-        cwd=ROOT,
-        env=env,
-    )
-    names = list(S.JOINT_NAMES)
+    halt = threading.Event()
+    spinner = threading.Thread(target=spin, args=(ex, halt), daemon=True)
+    native_proc = None
+    zenoh: dict[tuple[int, int], int] = {}
     try:
-        for k in range(n):
-            msg = S.JointState(
-                name=names, position=[0.1] * 20, velocity=[0.0] * 20, effort=[0.0] * 20
+        with connect([where], timeout=120, wait=120) as robot:
+            bridge, bridge_log = start(["ros2-bridge", "--connect", where], tmp / "bridge.log")
+            deadline = time.monotonic() + 120
+            while "endpoints bridged" not in (tmp / "bridge.log").read_text():
+                assert bridge.poll() is None and time.monotonic() < deadline, (
+                    tmp / "bridge.log"
+                ).read_text()
+                time.sleep(0.05)
+            via_bridge = Stamps(sub_node, "/feedback/joint_sim")
+            native = Stamps(sub_node, "/bench/joint_native")
+            spinner.start()
+
+            def on_zenoh(msg: Any) -> None:
+                zenoh[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = time.time_ns()
+
+            t0 = time.time() + 4.0  # discovery, and the bridge's Zenoh subscription on demand
+            native_proc = subprocess.Popen(
+                [sys.executable, __file__, "--native", str(t0), str(seconds)], cwd=ROOT
             )
-            time.sleep(max(0.0, t0 + k / rate - time.perf_counter()))
-            msg.header.stamp = stamp_now()
-            joint_pub.put(msg)
-        data = bytes(640 * 480 * 3)
-        for k in range(frames):
-            img = S.Image(height=480, width=640, encoding="rgb8", step=1920, data=data)
-            time.sleep(max(0.0, t1 + k / 60 - time.perf_counter()))
-            img.header.stamp = stamp_now()
-            image_pub.put(img)
-        native_proc.wait(timeout=60)
-        time.sleep(0.5)
-        print(f"# ros2 bridge: {machine()}, RMW {os.environ.get('RMW_IMPLEMENTATION', 'default')}")
-        for label, lst in (
-            ("through the gateway's Zenoh and the bridge", via_bridge),
-            ("native rclpy publisher (another process)", native),
-        ):
-            a = np.array(lst.lat[100:]) * 1e6
-            print(
-                f"- /feedback/joint latency, {label}: median {np.median(a):.0f} us, "
-                f"p99 {np.percentile(a, 99):.0f} us ({lst.count}/{n} received)"
-            )
-        ratio = np.median(via_bridge.lat[100:]) / np.median(native.lat[100:])
-        print(f"  ratio of medians: {ratio:.2f}")
-        ages = []
-        for label, lst in (("through the bridge", img_bridge), ("native rclpy", img_native)):
-            ages.append(np.median(lst.lat) * 1e3)
-            print(
-                f"- 640x480 rgb8 at 60 Hz offered, {label}: {lst.count}/{frames} received, "
-                f"median age {ages[-1]:.1f} ms"
-            )
-        print(f"  ratio of medians: {ages[0] / ages[1]:.2f}")
+            time.sleep(max(0.0, t0 - time.time()))
+            with robot.subscribe("/feedback/joint", on_zenoh, keep=1):
+                time.sleep(seconds)
+            native_proc.wait(timeout=60)
+            time.sleep(0.5)
+        load = os.getloadavg()
+        print(
+            f"# ros2 bridge on rgw sim's /feedback/joint_sim ({RATE:g} Hz), {seconds:g} s: "
+            f"{machine()}, load average {load[0]:.1f}, RMW "
+            f"{os.environ.get('RMW_IMPLEMENTATION', 'default')}"
+        )
+        nat = np.array([(r - s) / 1e3 for s, r in native.by_stamp.values()])
+        both = [(zenoh[k], *via_bridge.by_stamp[k]) for k in zenoh if k in via_bridge.by_stamp]
+        z = np.array(both, dtype=float)
+        hop = (z[:, 2] - z[:, 1]) / 1e3  # the bridge's DDS hop: received - source
+        path = (z[:, 2] - z[:, 0]) / 1e3  # zenoh -> ROS subscriber, through the bridge
+        added = (z[:, 1] - z[:, 0]) / 1e3  # zenoh -> the bridge's DDS write
+        expected = int(seconds * RATE)
+        print(f"- native rclpy (another process), DDS hop: {pct(nat)} ({len(nat)}/{expected})")
+        print(
+            f"- through the bridge, Zenoh sample -> ROS callback: {pct(path)} "
+            f"({len(both)} matched of {len(zenoh)} on Zenoh)"
+        )
+        print(f"  of which the bridge's DDS hop (received - source): {pct(hop)}")
+        print(f"  the bridge's own added delay (Zenoh sample -> DDS write): {pct(added)}")
+        print(f"  ratio of medians, bridge path / native: {np.median(path) / np.median(nat):.2f}")
     finally:
-        stop.set()
-        if native_proc.poll() is None:
+        halt.set()
+        if native_proc is not None and native_proc.poll() is None:
             native_proc.kill()
             native_proc.wait()
-        bridge.terminate()
-        code = bridge.wait(timeout=20)
-        log.close()
-        text = log_path.read_text()
-        problems = [
-            line
-            for line in text.splitlines()
-            if "terminate called" in line or "Traceback" in line or "ERROR" in line
-        ]
-        print(f"- bridge exit status {code}; {len(problems)} problem lines in its log")
-        for line in problems:
-            print(f"  {line}")
-        spinner.join(timeout=2)
+        if bridge is not None:
+            code = stop(bridge, bridge_log)
+            text = (tmp / "bridge.log").read_text()
+            problems = [
+                line
+                for line in text.splitlines()
+                if "terminate called" in line or "Traceback" in line or "ERROR" in line
+            ]
+            print(f"- bridge exit status {code}; {len(problems)} problem lines in its log")
+            for line in problems:
+                print(f"  {line}")
+        stop(sim, sim_log)
+        if spinner.is_alive():
+            spinner.join(timeout=2)
         ex.shutdown()
         sub_node.destroy_node()
-        gw.close()
         rclpy.shutdown()
-
-
-def _ros_image(data: bytes) -> RosImage:
-    m = RosImage(height=480, width=640, encoding="rgb8", step=1920)
-    m.data = data
-    st = stamp_now()
-    m.header.stamp.sec, m.header.stamp.nanosec = st.sec, st.nanosec
-    return m
 
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--native"]:
-        a = sys.argv[2:]
-        native_publisher(float(a[0]), int(a[1]), float(a[2]), float(a[3]), int(a[4]))
+        native_publisher(float(sys.argv[2]), float(sys.argv[3]))
     else:
         main()

@@ -40,6 +40,11 @@ def register(sub: Subparsers) -> None:
     )
     ls.add_argument("--json", action="store_true", help="as JSON")
     ls.add_argument("--kind", choices=("pub", "sub", "srv", "act"), help="only this kind")
+    ls.add_argument(
+        "--sim",
+        action="store_true",
+        help="also the simulator's own _sim/... keys (not the robot's interface)",
+    )
     ls.set_defaults(func=cmd_list)
 
     sc = command(
@@ -94,8 +99,30 @@ def catalog_rows() -> list[dict[str, Any]]:
     return rows
 
 
+def sim_rows() -> list[dict[str, Any]]:
+    """The simulator's ``_sim/...`` keys as rows like the catalog's (``sim: true``)."""
+    from schemas.protocol import SIM_KEYS
+
+    return [
+        {
+            "name": k.name,
+            "kind": k.kind,
+            "type": k.type,
+            "twin_of": "",
+            "section": "sim",
+            "since": k.since,
+            "summary": k.summary,
+            "aliases": [],
+            "extra": False,
+            "sim": True,
+        }
+        for k in SIM_KEYS
+    ]
+
+
 def cmd_list(args: argparse.Namespace) -> int:
-    rows = [r for r in catalog_rows() if not args.kind or r["kind"] == args.kind]
+    every = catalog_rows() + (sim_rows() if getattr(args, "sim", False) else [])
+    rows = [r for r in every if not args.kind or r["kind"] == args.kind]
     if args.json:
         print(json.dumps(rows, indent=2))
         return OK
@@ -106,10 +133,12 @@ def cmd_list(args: argparse.Namespace) -> int:
         print(f"{r['name']:<{w}}  {r['kind']:<4}  {r['type']:<{wt}}  {r['since']}")
     twins = sum(1 for r in rows if r["twin_of"])
     extra = sum(1 for r in rows if r["extra"])
-    doc = len(rows) - extra
+    sim = sum(1 for r in rows if r.get("sim"))
+    doc = len(rows) - extra - sim
     print(
         f"\n{doc} names ({doc - twins} endpoints and {twins} simulation twins)"
         + (f", and {extra} sim extras that the document does not list" if extra else "")
+        + (f", and {sim} _sim/ keys of the simulator (rgw call _sim/...)" if sim else "")
     )
     return OK
 

@@ -143,7 +143,21 @@ def cmd_info(args: argparse.Namespace) -> int:
     console.print(table)
     up = sum(1 for ep in info.endpoints if ep.available)
     console.print(f"{len(info.endpoints)} endpoints, {up} available")
+    best_effort = [ep.name for ep in info.endpoints if _best_effort(ep.name)]
+    if best_effort:
+        console.print(
+            f"ROS 2 (rgw ros2-bridge): {len(best_effort)} topics are best effort (sensor "
+            "data QoS, as ROS sensor drivers publish; a subscriber with the default "
+            f"reliable QoS gets nothing): {', '.join(best_effort)}"
+        )
     return OK
+
+
+def _best_effort(name: str) -> bool:
+    from schemas import BY_NAME
+
+    e = BY_NAME.get(name)
+    return e is not None and e.ros_best_effort
 
 
 def _one(name: str, e: Any, info: GatewayInfo, as_json: bool) -> int:
@@ -161,6 +175,12 @@ def _one(name: str, e: Any, info: GatewayInfo, as_json: bool) -> int:
         "section": e.section,
         "summary": e.summary,
     }
+    if e.kind == "pub":
+        row["ros_qos"] = (
+            "best effort, depth 5 (sensor data QoS): subscribe with best effort in ROS"
+            if e.ros_best_effort
+            else "reliable, depth 10"
+        )
     if as_json:
         print(json.dumps(row))
     else:
@@ -333,6 +353,44 @@ def cmd_pub(args: argparse.Namespace) -> int:
 # --- call -----------------------------------------------------------------------------
 
 
+def call_sim(args: argparse.Namespace) -> int:
+    """``rgw call _sim/...``: a simulator's own service (docs/wire.md, "Sim-only keys");
+    a refusal exits as a service's does, a hardware gateway's silence as a timeout."""
+    from gateway.client import ServiceError
+    from gateway.transport.keys import key_of
+    from schemas.protocol import SIM_REQUESTS, SimReply
+
+    name = args.name.strip("/")
+    req_type = SIM_REQUESTS.get(name)
+    if req_type is None:
+        raise CliError(
+            f"{args.name}: no _sim/ service of that name; they are {', '.join(SIM_REQUESTS)} "
+            "(see `rgw list --sim`)",
+            USAGE,
+        )
+    req = check(message(args.request, req_type), req_type)
+    printer = Printer(args.jsonl, args.field)
+    with connect(args) as robot:
+        try:
+            res = robot.node.query(
+                key_of(name, robot.node.namespace), SimReply, req, timeout_of(args)
+            )
+        except ServiceError as err:
+            field = f" (field {err.field})" if err.field else ""
+            print(f"rgw: {name} refused: {err.message}{field} [{err.code}]", file=sys.stderr)
+            return error_code(err.code)
+        except TimeoutError:
+            raise CliError(
+                f"{name}: no reply within {timeout_of(args):g} s (only `rgw sim` serves _sim/)",
+                TIMEOUT,
+            ) from None
+    printer.emit(res)
+    if not res.success:
+        print(f"rgw: {name}: success: false: {res.message or 'no message'}", file=sys.stderr)
+        return FAILED
+    return OK
+
+
 def error_code(code: str) -> int:
     """The exit status of a service's ``reply_err`` code."""
     if code == "unavailable":
@@ -345,6 +403,8 @@ def error_code(code: str) -> int:
 def cmd_call(args: argparse.Namespace) -> int:
     from gateway.client import ServiceError
 
+    if args.name.strip("/").startswith("_sim/"):
+        return call_sim(args)
     e = names.endpoint(args.name, ("srv",))
     req_type = SERVICES[e.type].Request
     req = check(message(args.request, req_type), req_type)

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import errno
+import logging
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 from pathlib import Path
@@ -188,6 +190,13 @@ def register(sub: Subparsers) -> None:
         BRIDGE_EXAMPLES,
     )
     client_options(rb)
+    rb.add_argument(
+        "--no-stop-on-loss",
+        dest="stop_on_loss",
+        action="store_false",
+        help="no dead-man token: the robot goes on with what this bridge carried if it dies "
+        "(by default it stops, docs/wire.md 'Dead-man')",
+    )
     rb.set_defaults(func=cmd_ros2_bridge)
 
 
@@ -479,10 +488,18 @@ def cmd_ros2_bridge(args: argparse.Namespace) -> int:
     locs = locators(args)
     probe(locs, timeout_of(args))
     refuse_loop(locs, args.namespace, timeout_of(args))
-    bridge = Bridge(locs, namespace=args.namespace, timeout=timeout_of(args))
+    bridge = Bridge(
+        locs, namespace=args.namespace, timeout=timeout_of(args), stop_on_loss=args.stop_on_loss
+    )
     stop = threading.Event()
+    got: list[str] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        got.append(signal.Signals(signum).name)
+        stop.set()
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
     print(
         f"robot-gateway ROS 2 bridge: {len(bridge.served)} endpoints bridged, "
         f"{len(bridge.skipped)} not (interface packages not built)",
@@ -490,10 +507,30 @@ def cmd_ros2_bridge(args: argparse.Namespace) -> int:
     )
     for name, why in sorted(bridge.skipped.items()):
         print(f"  not bridged: {name}: {why}", flush=True)
+    # the bridge's log has said what is best effort and whether the dead-man is on
     thread = bridge.start()
     try:
         stop.wait()
     finally:
-        bridge.close()
+        # every goal the bridge carries ends first (the robot stops, each ROS client
+        # gets its result), within a second
+        bridge.close(f"the bridge is shutting down ({got[0] if got else 'closed'})")
         thread.join(timeout=2)
-    return OK
+        if thread.is_alive():
+            logging.getLogger("robot_gateway.ros2").warning(
+                "the ROS spin thread did not end within 2 s; exiting anyway"
+            )
+    leave_now(OK)
+    return OK  # not reached
+
+
+def leave_now(code: int) -> None:
+    """Exit with ``code`` now that the bridge is closed (its ROS node destroyed, its
+    Zenoh session closed, every ROS client answered): the interpreter's own exit then
+    took seconds more (zenoh-python's callback threads, ``pyo3-closure``, are not
+    daemons, and native destructors ran), past the 2 s a supervisor may give it."""
+    logging.getLogger("robot_gateway.ros2").info("closed: exiting %d", code)
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -47,6 +47,17 @@ class Endpoint(msgspec.Struct, frozen=True, kw_only=True):
     def names(self) -> tuple[str, ...]:
         return (self.name, self.twin) if self.twin else (self.name,)
 
+    @property
+    def ros_best_effort(self) -> bool:
+        """Whether the ROS 2 bridge publishes it best effort (sensor data QoS, depth 5:
+        the images, the IMUs, the lidars and the camera info), as ROS drivers of such
+        sensors do; a ROS subscriber with the default reliable QoS gets nothing."""
+        return self.kind == "pub" and self.qos in ROS_BEST_EFFORT
+
+
+#: The transport classes the ROS 2 bridge publishes best effort.
+ROS_BEST_EFFORT: Final = ("sensor", "image")
+
 
 def _e(
     name: str, kind: Kind, type: str, section: str, since: str, summary: str, **kw: Any

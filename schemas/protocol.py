@@ -23,7 +23,7 @@ from .joints import JOINT_NAMES
 from .std import Header, Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.19"
+CONTRACT_VERSION: Final = "1.20"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -282,3 +282,53 @@ class SimReply(Lenient):
 
     success: bool = True
     message: str = ""
+
+
+class SimKey(msgspec.Struct, frozen=True):
+    """A ``_sim/...`` key of the simulator (docs/wire.md, "Sim-only keys"): not part of
+    the robot's interface, so not in the catalog; ``rgw list --sim`` lists these and
+    ``rgw call`` calls the services."""
+
+    name: str
+    kind: str  # "srv" or "pub", as in the catalog
+    type: str
+    since: str  # the contract version that brought it
+    summary: str
+
+
+#: Every ``_sim/...`` key a simulated robot serves.
+SIM_KEYS: Final = (
+    SimKey(
+        "_sim/motor_dropout",
+        "srv",
+        "SimMotorDropout_Request -> SimReply",
+        "1.6",
+        "a motor leaves EtherCAT OP for `seconds`, then comes back by itself",
+    ),
+    SimKey(
+        "_sim/place_obstacle",
+        "srv",
+        "SimPlaceObstacle_Request -> SimReply",
+        "1.10",
+        "place, move or park an obstacle the map does not have",
+    ),
+    SimKey(
+        "_sim/ground_truth",
+        "pub",
+        "geometry_msgs/msg/PoseStamped",
+        "1.7",
+        "the base's true pose in the world, 50 Hz",
+    ),
+    SimKey(
+        "_sim/charging",
+        "pub",
+        "robot_gateway/msg/SimCharging",
+        "1.12",
+        "whether the charging contacts touch the dock's, 10 Hz",
+    ),
+)
+#: The request type of each ``_sim/...`` service (every reply is :class:`SimReply`).
+SIM_REQUESTS: Final[dict[str, type[msgspec.Struct]]] = {
+    "_sim/motor_dropout": SimMotorDropout_Request,
+    "_sim/place_obstacle": SimPlaceObstacle_Request,
+}

@@ -22,11 +22,11 @@ from .conftest import ROOT, GatewayProcess, free_port
 class BridgeProcess:
     """``rgw ros2-bridge`` in a subprocess, ended by its pid."""
 
-    def __init__(self, locator: str, log: Path) -> None:
+    def __init__(self, locator: str, log: Path, *extra: str) -> None:
         self._log = log.open("w")
         self.log_path = log
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "cli.main", "ros2-bridge", "--connect", locator],
+            [sys.executable, "-m", "cli.main", "ros2-bridge", "--connect", locator, *extra],
             cwd=ROOT,
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
             stdout=self._log,

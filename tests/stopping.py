@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -30,17 +31,21 @@ BOTH_ARMS_FAR: Sequence[float] = [
 Sample = tuple[float, np.ndarray]  # robot time, the 20 joint velocities (rad/s)
 
 
-def braking_time(speed: np.ndarray, idx: np.ndarray) -> float:
+def braking_time(speed: np.ndarray, idx: np.ndarray, speed_ratio: float = 1.0) -> float:
     """The longest time any joint of ``idx`` needs to come to rest from ``speed`` (one
-    per joint of ``idx``) within the limits: v / a, plus a / j twice for the
+    per joint of ``idx``) within the limits that SpeedRatio ``speed_ratio`` leaves
+    (acceleration times r^2, jerk times r^3): v / a, plus a / j twice for the
     jerk-limited ends of the ramp."""
-    a, j = LIMITS.acceleration[idx], LIMITS.jerk[idx]
+    r = speed_ratio
+    a, j = LIMITS.acceleration[idx] * r**2, LIMITS.jerk[idx] * r**3
     return float(np.max(np.abs(speed) / a + 2 * a / j))
 
 
-def check_arms_stopped(samples: list[Sample], t_stop: float) -> dict[str, float]:
+def check_arms_stopped(
+    samples: list[Sample], t_stop: float, speed_ratio: float = 1.0, slack: float = SLACK
+) -> dict[str, float]:
     """Each arm at rest from some time after ``t_stop`` to the last sample, within the
-    braking time from its fastest speed after ``t_stop`` (plus :data:`SLACK`); returns
+    braking time from its fastest speed after ``t_stop`` (plus ``slack``); returns
     the robot seconds each arm took. Raises AssertionError saying which arm and how
     long."""
     after = [(t, qd) for t, qd in samples if t >= t_stop]
@@ -48,7 +53,7 @@ def check_arms_stopped(samples: list[Sample], t_stop: float) -> dict[str, float]
     took = {}
     for side, idx in ARM_IDX.items():
         peak = np.max(np.abs(np.array([qd[idx] for _, qd in after])), axis=0)
-        bound = braking_time(peak, idx) + SLACK
+        bound = braking_time(peak, idx, speed_ratio) + slack
         rest = None
         for t, qd in after:
             if np.max(np.abs(qd[idx])) >= REST:
@@ -59,3 +64,39 @@ def check_arms_stopped(samples: list[Sample], t_stop: float) -> dict[str, float]
         took[side] = rest - t_stop
         assert took[side] <= bound, f"the {side} arm took {took[side]:.3f} s (at most {bound:.3f})"
     return took
+
+
+class JointSamples:
+    """(robot time, velocities) of every /feedback/joint message a client receives: what
+    the robot says, for a robot in another process."""
+
+    def __init__(self, robot: Any) -> None:
+        self.samples: list[Sample] = []
+        self._sub = robot.subscribe("/feedback/joint", self._on, keep=1)
+
+    def _on(self, msg: Any) -> None:
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.samples.append((t, np.asarray(msg.velocity, dtype=float)))
+
+    @property
+    def now(self) -> float:
+        """The newest robot time heard (0 before the first message)."""
+        return self.samples[-1][0] if self.samples else 0.0
+
+    def both_arms_moving(self, fast: float = 0.2) -> bool:
+        if not self.samples:
+            return False
+        qd = self.samples[-1][1]
+        return all(float(np.max(np.abs(qd[idx]))) > fast for idx in ARM_IDX.values())
+
+    def close(self) -> None:
+        self._sub.close()
+
+
+def settle_time(speed_ratio: float = 1.0) -> float:
+    """Robot seconds after a stop by which both arms are surely at rest, from any speed
+    the limits allow, with half a second at rest to see: what to record before
+    :func:`check_arms_stopped`."""
+    idx = np.concatenate(list(ARM_IDX.values()))
+    top = LIMITS.velocity[idx] * speed_ratio
+    return braking_time(top, idx, speed_ratio) + SLACK + 0.5

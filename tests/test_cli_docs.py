@@ -57,6 +57,11 @@ def commands(text: str) -> list[list[str]]:
 @pytest.mark.parametrize("words", commands(DOC) + commands(README), ids=lambda w: " ".join(w[1:3]))
 def test_every_documented_message_is_accepted(words: list[str]) -> None:
     verb, name, text = words[1], words[2], words[3]
+    if name.startswith("_sim/"):  # the simulator's own services (rgw list --sim)
+        from schemas.protocol import SIM_REQUESTS
+
+        check(message(text, SIM_REQUESTS[name]), SIM_REQUESTS[name])
+        return
     kind = {"pub": "sub", "call": "srv", "action": "act"}[verb]
     e = names.endpoint(name, (kind,))
     type_ = (

@@ -200,3 +200,21 @@ def test_a_progress_bar_on_a_terminal(sim: tuple[str, ...]) -> None:
     screen = b"".join(chunks).decode(errors="replace")
     assert "━" in screen and "100.0 %" in screen  # rich's bar, in percent
     assert "status: SUCCEEDED" in screen
+
+
+def test_sim_keys_are_listed_and_callable(sim: tuple[str, ...]) -> None:
+    """`rgw list --sim` names the simulator's _sim/ keys; `rgw call _sim/...` calls its
+    services, checking the request first as for any service (issue 22.7)."""
+    listed = rgw("list", "--sim")
+    assert listed.returncode == exitcodes.OK, listed.stderr
+    for key in ("_sim/motor_dropout", "_sim/place_obstacle", "_sim/ground_truth", "_sim/charging"):
+        assert key in listed.stdout
+    assert "_sim/motor_dropout" not in rgw("list").stdout  # the robot's interface alone
+    out = rgw("call", "_sim/motor_dropout", "{joint: LEFT_J4, seconds: 0.5}", *sim)
+    assert out.returncode == exitcodes.OK, out.stdout + out.stderr
+    assert "LEFT_J4 drops out of EtherCAT OP" in out.stdout
+    bad = rgw("call", "_sim/motor_dropout", "{joint: ELBOW, seconds: 0.5}", *sim)
+    assert bad.returncode == exitcodes.USAGE and "ELBOW" in bad.stderr, bad.stderr
+    assert "nothing was sent" in bad.stderr  # checked as any service request is
+    none = rgw("call", "_sim/teleport", "{}", *sim)
+    assert none.returncode == exitcodes.USAGE and "rgw list --sim" in none.stderr

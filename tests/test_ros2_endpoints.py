@@ -292,10 +292,13 @@ def test_move_robot_from_ros(ros: Node, stack: Any) -> None:
         h = send(ros, client, goal, feedback)
         assert h.accepted
         r = result_of(ros, h)
-        assert r.status == GoalStatus.STATUS_SUCCEEDED, r.result.message
+        assert r.status == GoalStatus.STATUS_SUCCEEDED, r.result
         assert r.result.success and r.result.request_id > 0
-        assert spin_until(ros, lambda: any(f.feedback.progress == 1.0 for f in feedback))
-        assert {f.feedback.request_id for f in feedback} == {r.result.request_id}
+        # the document's MoveRobot has no feedback fields, nor a result message (ruling
+        # 10): progress and the reason are Zenoh's; ROS sees that the goal is alive
+        assert spin_until(ros, lambda: feedback), "no feedback"
+        assert list(type(feedback[-1].feedback).get_fields_and_field_types()) == []
+        assert list(type(r.result).get_fields_and_field_types()) == ["success", "request_id"]
         state = robot.next("/feedback/robot_server_state", timeout=10)
         assert state.latest_finished_id >= r.result.request_id
 

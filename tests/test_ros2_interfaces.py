@@ -1,12 +1,18 @@
-"""The ROS 2 interface packages and the standard types agree with the schemas.
+"""The ROS 2 interface packages are exactly the document's; the standard types agree
+with the schemas.
 
 The generated .msg/.srv/.action files are parsed with ROS's own parser
-(rosidl_adapter); the standard types are compared with the installed rclpy classes.
+(rosidl_adapter) and compared, field by field, with the document's field lists kept in
+the repository (tests/data/document_ros_types.json, transcribed from the document, not
+from the schemas); so are the built rclpy classes. The standard types are compared with
+the installed rclpy classes.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
 
 import msgspec
 import pytest
@@ -54,47 +60,99 @@ def _fields(spec: object) -> dict[str, str]:
     return out
 
 
-def _expected(cls: type, pkg: str) -> dict[str, str]:
-    out = {}
-    for f in msgspec.structs.fields(cls):
-        if (cls.__name__, f.name) in idl.ZENOH_ONLY:
-            continue
-        t = idl.ros_type(cls, f, pkg)
-        if (
-            "/" not in t.rstrip("[]")
-            and t.rstrip("[]") not in idl._PRIMITIVE.values()
-            and not t.startswith(("uint", "float", "int"))
-        ):
-            t = f"{pkg}/{t}"  # a type of the same package
-        out[idl.ROS_FIELD_NAMES.get((cls.__name__, f.name), f.name)] = t
-    return out
-
-
-@pytest.mark.parametrize(
-    "path",
-    sorted(
-        p.relative_to(ROOT).as_posix()
-        for p in (ROOT / "ros2").rglob("*")
-        if p.suffix in (".msg", ".srv", ".action")
-    ),
+#: The document's field lists of the robot's own types, transcribed by hand into the
+#: repository (not derived from the schemas): tests/data/document_ros_types.json.
+DOCUMENT: dict[str, Any] = {
+    k: v
+    for k, v in json.loads(
+        (ROOT / "tests" / "data" / "document_ros_types.json").read_text(encoding="utf-8")
+    ).items()
+    if not k.startswith("_")
+}
+PARTS = {
+    "msg": ("fields",),
+    "srv": ("request", "response"),
+    "action": ("goal", "result", "feedback"),
+}
+GENERATED = sorted(
+    p.relative_to(ROOT).as_posix()
+    for p in (ROOT / "ros2").rglob("*")
+    if p.suffix in (".msg", ".srv", ".action")
 )
-def test_ros_parser_reads_what_the_schemas_say(path: str) -> None:
+
+
+def _type_name(path: str) -> str:
+    p = Path(path)
+    return f"{p.parts[-3]}/{p.parts[-2]}/{p.stem}"
+
+
+def _document(type_name: str, part: str) -> list[tuple[str, str]]:
+    return [(name, t) for t, name in DOCUMENT[type_name][part]]
+
+
+def test_every_generated_type_has_the_documents_field_list() -> None:
+    assert {_type_name(p) for p in GENERATED} == set(DOCUMENT)
+
+
+@pytest.mark.parametrize("path", GENERATED)
+def test_generated_types_are_exactly_the_documents(path: str) -> None:
+    """Every field, in order, with its type, and no field the document does not have
+    (ruling 10: the extras the server adds live on Zenoh only)."""
     p = ROOT / path
     pkg, kind, name = p.parts[-3], p.parts[-2], p.stem
+    type_name = f"{pkg}/{kind}/{name}"
+    specs: dict[str, Any]
     if kind == "msg":
-        spec = parser.parse_message_file(pkg, str(p))
-        assert _fields(spec) == _expected(S.MESSAGES[f"{pkg}/msg/{name}"], pkg)
+        specs = {"fields": parser.parse_message_file(pkg, str(p))}
     elif kind == "srv":
         spec = parser.parse_service_file(pkg, str(p))
-        srv = S.SERVICES[f"{pkg}/srv/{name}"]
-        assert _fields(spec.request) == _expected(srv.Request, pkg)
-        assert _fields(spec.response) == _expected(srv.Response, pkg)
+        specs = {"request": spec.request, "response": spec.response}
     else:
         spec = parser.parse_action_file(pkg, str(p))
-        act = S.ACTIONS[f"{pkg}/action/{name}"]
-        assert _fields(spec.goal) == _expected(act.Goal, pkg)
-        assert _fields(spec.result) == _expected(act.Result, pkg)
-        assert _fields(spec.feedback) == _expected(act.Feedback, pkg)
+        specs = {"goal": spec.goal, "result": spec.result, "feedback": spec.feedback}
+    for part in PARTS[kind]:
+        got = list(_fields(specs[part]).items())
+        assert got == _document(type_name, part), f"{type_name} {part}"
+
+
+@pytest.mark.parametrize("type_name", sorted(DOCUMENT))
+def test_built_types_are_exactly_the_documents(type_name: str, ros2_interfaces: Path) -> None:
+    """What a ROS client imports (the built rclpy classes) has the document's fields."""
+    import importlib
+
+    pkg, kind, name = type_name.split("/")
+    cls = getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    if kind == "msg":
+        classes = {"fields": cls}
+    elif kind == "srv":
+        classes = {"request": cls.Request, "response": cls.Response}
+    else:
+        classes = {"goal": cls.Goal, "result": cls.Result, "feedback": cls.Feedback}
+    for part, c in classes.items():
+        got = list(c.get_fields_and_field_types())
+        assert got == [n for n, _ in _document(type_name, part)], f"{type_name} {part}"
+
+
+def test_the_schemas_zenoh_extras_are_what_the_ros_types_leave_out() -> None:
+    """Each field a schema has beyond the document is named Zenoh-only (ruling 10), and
+    nothing the document has is left out of ROS."""
+    for type_name, entry in DOCUMENT.items():
+        kind = type_name.split("/")[1]
+        structs: dict[str, Any]
+        if kind == "msg":
+            structs = {"fields": S.MESSAGES[type_name]}
+        elif kind == "srv":
+            srv = S.SERVICES[type_name]
+            structs = {"request": srv.Request, "response": srv.Response}
+        else:
+            act = S.ACTIONS[type_name]
+            structs = {"goal": act.Goal, "result": act.Result, "feedback": act.Feedback}
+        for part, cls in structs.items():
+            documented = {n for _, n in entry[part]}
+            for f in msgspec.structs.fields(cls):
+                ros_name = idl.ROS_FIELD_NAMES.get((cls.__name__, f.name), f.name)
+                extra = (cls.__name__, f.name) in idl.ZENOH_ONLY
+                assert (ros_name in documented) != extra, f"{type_name} {part}: {f.name}"
 
 
 # the gateway's own types (robot_gateway/msg/...) have no ROS counterpart
@@ -163,7 +221,18 @@ def test_a_document_name_ros_forbids_is_mapped() -> None:
 
 
 def test_ros_types_carry_no_zenoh_extras() -> None:
-    """Ruling 10: success/message exist on Zenoh only; the ROS SetProperty is the document's."""
-    text = (ROOT / "ros2" / "robot_interfaces" / "srv" / "SetProperty.srv").read_text()
+    """Ruling 10: success/message exist on Zenoh only; the ROS SetProperty is the
+    document's, and so are MoveRobot's result (no message) and feedback (none) and
+    AutoCharging's result (no message)."""
+    ros = ROOT / "ros2"
+    text = (ros / "robot_interfaces" / "srv" / "SetProperty.srv").read_text()
     assert text.split("---")[1].split() == ["uint64", "request_id"]
     assert {"success", "message"} <= set(S.SetProperty_Response.__struct_fields__)
+    _, result, feedback = (
+        (ros / "robot_interfaces" / "action" / "MoveRobot.action").read_text().split("---")
+    )
+    assert result.split() == ["bool", "success", "uint64", "request_id"]
+    assert feedback.split() == []
+    assert "message" in S.MoveRobot_Result.__struct_fields__
+    text = (ros / "nav_interfaces" / "action" / "AutoCharging.action").read_text()
+    assert text.split("---")[1].split() == ["bool", "result"]

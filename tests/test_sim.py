@@ -418,3 +418,38 @@ def test_a_motion_waits_for_the_joints_still_moving(bot: tuple[SimBackend, Robot
     assert res.success, res.message
     assert abs(q_of(backend)[4] - 0.6) < 1e-3
     assert robot.next("/feedback/robot_server_state").status == "Idle"
+
+
+def test_a_scaled_cmd_vel_is_said_once_per_change(bot: tuple[SimBackend, Robot]) -> None:
+    """cmd_vel (1, 1) would run a wheel over 1 m/s: the base gets it scaled down as a
+    whole, and ``_gateway/events`` says so once, not once per command (issue 22.7)."""
+    backend, robot = bot
+    seen: list[S.Event] = []
+
+    def drive(x: float, z: float, n: int) -> None:
+        for _ in range(n):
+            robot.publish("/control/cmd_vel", {"linear": {"x": x}, "angular": {"z": z}})
+            sim_wait(backend, 0.02)
+
+    def scaled() -> list[S.Event]:
+        return [e for e in seen if e.code == "scaled"]
+
+    events = robot.events(seen.append)
+    try:
+        drive(1.0, 1.0, 10)
+        assert wait_until(lambda: bool(scaled()), 10), seen
+        drive(1.0, 1.0, 5)
+        drive(0.3, 0.0, 5)  # within the wheels' range: nothing to say
+        # a refused command's record comes after those of the commands before it (one
+        # publisher, in order): once it is here, so is every "scaled", one, not 15
+        robot.node.publisher("/control/cmd_vel", "command").put({"linear": {"x": 5.0}})
+        assert wait_until(lambda: any(e.code == "out_of_range" for e in seen), 10), seen
+        assert len(scaled()) == 1, scaled()
+        ev = scaled()[0]
+        assert ev.source == "/control/cmd_vel" and ev.level == "info"
+        assert "scaled to 0.8" in ev.message and "1 m/s" in ev.message, ev.message
+        drive(1.0, 1.0, 3)  # scaled again after a change: said again
+        assert wait_until(lambda: len(scaled()) == 2, 10), scaled()
+    finally:
+        drive(0.0, 0.0, 1)
+        events.close()

@@ -35,6 +35,7 @@ from schemas.protocol import SimMotorDropout_Request, SimPlaceObstacle_Request, 
 from . import world
 from .cameras import Rig, SimCameras
 from .charging import ChargingContacts
+from .chassis import MAX_WHEEL_SPEED, within_wheel_limit
 from .obstacles import Obstacles
 from .periphery import PROVIDES as PERIPHERY
 from .periphery import Periphery
@@ -42,7 +43,6 @@ from .robot import MujocoRobot
 
 PROVIDES = CORE | PERIPHERY
 #: what moves the base: refused during a protective stop
-BASE_COMMANDS = frozenset({"/control/cmd_vel", "/control/omni_chassis"})
 log = logging.getLogger("robot_gateway.sim")
 AUTONOMOUS = 1
 #: sim only: whether the charging contacts touch (docs/navigation.md), every 100 cycles
@@ -83,6 +83,7 @@ class SimBackend(RobotCore):
         home = np.array([HOME[n] for n in JOINT_NAMES])
         self.robot = MujocoRobot(xml, HOME)
         self.periphery = Periphery(self.robot.model, self.robot.data, self.tools)
+        self._cmd_vel_scaled: tuple[float, float] | None = None  # what was last said
         self.obstacles = Obstacles(self.robot.model, self.robot.data)
         self.charging = ChargingContacts(self.robot.model, self.robot.data)
         super().__init__(
@@ -197,7 +198,9 @@ class SimBackend(RobotCore):
         )
 
     def protective_stop(self, fault: Fault) -> None:
-        self.periphery.base.stop(self.robot.time)
+        # the whole robot holds: the base comes to rest, the hands and grippers stop
+        # where they are and keep their grip (a held object is not dropped)
+        self.periphery.hold(self.robot.time)
 
     def hold(self, why: str) -> None:
         """The base comes to rest within its acceleration limits, the hands and
@@ -207,13 +210,34 @@ class SimBackend(RobotCore):
         super().hold(why)
 
     def on_command(self, name: str, msg: Any) -> None:
-        if name in BASE_COMMANDS and self.in_protective_stop():
+        if name in PERIPHERY and self.in_protective_stop():  # the base, hands, grippers
             raise CommandError(
-                "robot_error",
-                f"{name} refused: the robot is in a protective stop "
-                f"({self.controller.error}); set_property ClearError first",
+                "robot_error" if self.controller.error else "robot_init",
+                f"{name} refused: {self.protective_stop_reason()}",
             )
+        if name == "/control/cmd_vel":
+            self._tell_scaling(msg.linear.x, msg.angular.z)
         if name in PERIPHERY:
             self.periphery.on_command(name, msg)
         else:
             super().on_command(name, msg)
+
+    def _tell_scaling(self, vx: float, wz: float) -> None:
+        """A twist that would run a wheel over the document's 1 m/s is scaled down as a
+        whole (the path's curvature kept, :func:`.chassis.within_wheel_limit`): said on
+        ``_gateway/events`` once per change of what the base gets, not per command."""
+        svx, swz = within_wheel_limit(vx, wz)
+        scaled = (round(svx, 3), round(swz, 3)) if (svx, swz) != (vx, wz) else None
+        if scaled == self._cmd_vel_scaled:
+            return
+        self._cmd_vel_scaled = scaled
+        if scaled is not None:
+            self.hub.report(
+                "/control/cmd_vel",
+                "scaled",
+                f"linear.x {vx:g} m/s, angular.z {wz:g} rad/s scaled to {scaled[0]:g} m/s, "
+                f"{scaled[1]:g} rad/s ({scaled[0] / vx if vx else scaled[1] / wz:.2f}x): a "
+                f"wheel would run over {MAX_WHEEL_SPEED:g} m/s (the document's range); the "
+                "ratio of the two, the path's curvature, is kept",
+                level="info",
+            )

@@ -47,6 +47,7 @@ from .inertial import InertialGravity
 from .kinematics import Kinematics
 from .limits import Limits
 from .modes import Status
+from .motors import OFFLINE_CODE
 from .plant import Plant
 from .safety import Fault
 
@@ -177,17 +178,37 @@ class RobotCore(Backend):
         self.controller.post(cmd.Hold(why))
 
     def in_protective_stop(self) -> bool:
-        """A fault holds the whole robot until set_property ClearError."""
+        """A fault holds the whole robot until set_property ClearError; a motor drop-out
+        until the motor is back in OP, by itself."""
         return self.controller.status == Status.ERROR or self.controller.motors.dropped
+
+    def protective_stop_reason(self) -> str:
+        """Why the robot holds and what ends it, for a refusal's message (empty when it
+        does not hold)."""
+        ctl = self.controller
+        if ctl.status == Status.ERROR:
+            return f"the robot is in a protective stop ({ctl.error}); set_property ClearError first"
+        if ctl.motors.dropped:
+            names = ", ".join(JOINT_NAMES[j] for j in ctl.motors.offline())
+            return (
+                f"the robot is in Init: motor {names} is not in EtherCAT OP (code 30); it "
+                "moves again once every motor is back, by itself"
+            )
+        return ""
 
     def _protective_stop(self, fault: Fault) -> None:
         self.protective_stop(fault)
+        until = (
+            "until the motor is back in EtherCAT OP (by itself; no ClearError needed)"
+            if fault.code == OFFLINE_CODE
+            else "until set_property ClearError"
+        )
         self.hub.report(
             STATE_FB,
             "protective_stop",
             f"protective stop: {fault.why} (motor error code {fault.code} on "
-            f"{JOINT_NAMES[fault.joint]}); the whole robot holds, the base included, "
-            "until set_property ClearError",
+            f"{JOINT_NAMES[fault.joint]}); the whole robot holds, the base and the hands "
+            f"included, {until}",
         )
 
     def _loop(self) -> None:

@@ -36,7 +36,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import msgspec
@@ -46,9 +46,11 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node as RosNode
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
 
 from gateway.client import Robot, connect
 from gateway.transport import CODEC, ActionClient, GoalRejected, ServiceError
+from gateway.transport.action_client import ClientGoal
 from gateway.transport.keys import gateway_key
 from schemas import (
     ACTIONS,
@@ -62,6 +64,7 @@ from schemas import (
     TFMessage,
 )
 from schemas import message_type as struct_of_topic
+from schemas.catalog import ROS_BEST_EFFORT
 
 from .convert import (
     InterfaceMissing,
@@ -84,10 +87,16 @@ LATCHED = QoSProfile(
 )
 #: Seconds between looks at the ROS subscription counts of the bridged topics.
 WATCH_PERIOD = 0.1
+#: Seconds the bridge gives the gateway, on close, to confirm the cancels of the goals it
+#: carries; a ROS goal still running then is aborted anyway (its ROS client gets a result
+#: within a second of SIGINT/SIGTERM).
+CLOSE_GOALS_S = 0.6
+#: Seconds the bridge spins on close, at most, for rclpy to send those results.
+FLUSH_S = 0.3
 
 
 def qos_for(kind: str) -> QoSProfile:
-    return qos_profile_sensor_data if kind in ("image", "sensor") else RELIABLE
+    return qos_profile_sensor_data if kind in ROS_BEST_EFFORT else RELIABLE
 
 
 class Bridge:
@@ -100,11 +109,20 @@ class Bridge:
         timeout: float = 30.0,
         node_name: str = "robot_gateway",
         args: list[str] | None = None,
+        stop_on_loss: bool = True,
     ) -> None:
-        self.robot: Robot = connect(list(connect_to), namespace=namespace, timeout=timeout)
+        # the bridge carries other clients' goals and commands: when it dies (SIGKILL, a
+        # cut link) the gateway stops what it was carrying, as for any client with the
+        # dead-man token (docs/wire.md, "Dead-man")
+        self.robot: Robot = connect(
+            list(connect_to), namespace=namespace, timeout=timeout, stop_on_loss=stop_on_loss
+        )
         self._owns_rclpy = not rclpy.ok()
         if self._owns_rclpy:
-            rclpy.init(args=args)
+            # the process's owner handles SIGINT/SIGTERM and calls close(), which ends the
+            # goals first: rclpy's own handlers would shut the context down under them,
+            # and their ROS clients would never get a result
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         self._ros_ns = f"/{namespace}" if namespace else ""
         self.node = RosNode(node_name)
         self.group = ReentrantCallbackGroup()
@@ -114,6 +132,15 @@ class Bridge:
         self._lazy: list[LazyTopic] = []
         self._latched: list[LatchedTopic] = []
         self._stop = threading.Event()
+        self._closing = threading.Event()
+        #: every ROS goal in flight, of every action: ROS goal id -> (action, Zenoh goal)
+        self._goals: dict[bytes, tuple[str, ClientGoal | None]] = {}
+        self._goals_lock = threading.Lock()
+        self._goals_idle = threading.Condition(self._goals_lock)
+        self._cancelers: list[Callable[[], list[ClientGoal]]] = []
+        self._spinner: threading.Thread | None = None
+        self._close_deadline = 0.0
+        self._close_reason = ""
         for ep in self.robot.info.endpoints:
             try:
                 self._bridge(ep.name, ep.kind, ep.type)
@@ -131,6 +158,18 @@ class Bridge:
                 ", ".join(pkgs),
             )
         log.info("bridging %d endpoints of %s", len(self.served), self.robot.info.backend)
+        best_effort = self.best_effort_topics()
+        if best_effort:
+            log.info(
+                "best effort (sensor data QoS: a subscriber asking for reliable gets nothing): %s",
+                ", ".join(best_effort),
+            )
+        if self.robot.stop_on_loss_token:
+            log.info(
+                "dead-man: %s (if this bridge dies, the robot stops what it carried; "
+                "--no-stop-on-loss turns it off)",
+                self.robot.stop_on_loss_token,
+            )
         self.executor = MultiThreadedExecutor(num_threads=8)
         self.executor.add_node(self.node)
         self._watcher = threading.Thread(target=self._watch, name="ros2-bridge-watch", daemon=True)
@@ -138,6 +177,11 @@ class Bridge:
 
     def ros_name(self, name: str) -> str:
         return self._ros_ns + name
+
+    def best_effort_topics(self) -> list[str]:
+        """The bridged topics published best effort (sensor data QoS), by ROS name: a ROS
+        subscriber with the default (reliable) QoS is not matched with them."""
+        return sorted(self.ros_name(n) for n in self.served if BY_NAME[n].ros_best_effort)
 
     # --- wiring -------------------------------------------------------------------------
 
@@ -180,31 +224,52 @@ class Bridge:
 
         read = from_ros_converter(cls.Request, srv.Request)
 
+        says_failed = hasattr(cls.Response(), "success")
+
         def on_call(request: Any, response: Any) -> Any:
             req = read(request)
             try:
-                fill_ros(response, self.robot.node.query(key, srv.Response, req, timeout=30))
+                reply = self.robot.node.query(key, srv.Response, req, timeout=30)
             except (ServiceError, TimeoutError) as e:
                 code = getattr(e, "code", "timeout")
                 text = getattr(e, "message", str(e))
-                if hasattr(response, "success"):
+                if says_failed:
                     response.success = False
-                if hasattr(response, "message"):
-                    response.message = f"[{code}] {text}"
-                log.warning("%s: %s", name, text)
+                    if hasattr(response, "message"):
+                        response.message = f"[{code}] {text}"
+                    log.warning("%s: %s", name, text)
+                else:
+                    self._refused_unseen(name, code, text)
+                return response
+            fill_ros(response, reply)
+            if not says_failed and getattr(reply, "success", True) is False:
+                self._refused_unseen(name, "refused", getattr(reply, "message", ""))
             return response
 
         self._keep.append(
             self.node.create_service(cls, self.ros_name(name), on_call, callback_group=self.group)
         )
 
+    def _refused_unseen(self, name: str, code: str, text: str) -> None:
+        """A refusal the ROS response type cannot carry (std_srvs/Empty, SetProperty's
+        lone ``request_id``, which is 0 then: ruling 25): ROS 2 services have no error
+        status, so the bridge logs it and records it on ``_gateway/events`` (source the
+        endpoint, ``code`` the gateway's, or ``refused`` for a reply that said ``success =
+        false``), where a client can read it."""
+        self.robot.node.report(
+            name, code, f"{text} (the ROS response cannot say so)", level="warning"
+        )
+
     def _action(self, name: str, cls: Any, act: ActionType) -> None:
         client = ActionClient(self.robot.node, name, act)
-        pending: dict[int, Any] = {}  # id(ROS goal request) -> the Zenoh goal, until it runs
-        running: dict[bytes, Any] = {}  # ROS goal id -> the Zenoh goal, while it runs
+        pending: dict[int, ClientGoal] = {}  # id(ROS goal request) -> the Zenoh goal, until it runs
+        running: dict[bytes, ClientGoal] = {}  # ROS goal id -> the Zenoh goal, while it runs
         lock = threading.Lock()
 
         def on_goal(goal_request: Any) -> GoalResponse:
+            if self._closing.is_set():
+                log.info("%s: goal rejected: the bridge is shutting down", name)
+                return GoalResponse.REJECT
             try:  # the goal goes as builtins: the gateway checks it, as a Zenoh one
                 zgoal = client.send_goal(from_ros(goal_request, act.Goal))  # type: ignore[arg-type]
             except (GoalRejected, TimeoutError, ServiceError) as e:
@@ -230,25 +295,46 @@ class Bridge:
                 zgoal = pending.pop(id(goal_handle.request), None)
                 if zgoal is not None:
                     running[uuid] = zgoal
+            with self._goals_lock:
+                self._goals[uuid] = (name, zgoal)
             try:
                 return run(goal_handle, zgoal)
             finally:
                 with lock:
                     running.pop(uuid, None)
+                with self._goals_lock:
+                    self._goals.pop(uuid, None)
+                    self._goals_idle.notify_all()
 
-        def run(goal_handle: Any, zgoal: Any) -> Any:
+        def run(goal_handle: Any, zgoal: ClientGoal | None) -> Any:
             result_cls = cls.Result
             if zgoal is None:
                 goal_handle.abort()
                 return result_cls()
+            if self._closing.is_set():  # accepted just as the bridge began to close
+                zgoal.cancel(timeout=CLOSE_GOALS_S)
             early = list(zgoal.feedback)  # what came before this callback ran
             zgoal.on_feedback = lambda fb: goal_handle.publish_feedback(to_ros(fb, cls.Feedback))
             for fb in early:
                 goal_handle.publish_feedback(to_ros(fb, cls.Feedback))
+            while not zgoal.wait(0.05):
+                if self._closing.is_set() and time.monotonic() > self._close_deadline:
+                    # the gateway did not confirm the cancel in time: the ROS client
+                    # still gets its result (the cancel went; the dead-man backs it)
+                    log.warning(
+                        "%s: goal aborted: %s (no result from the gateway)",
+                        name,
+                        self._close_reason,
+                    )
+                    goal_handle.abort()
+                    return result_cls()
             res = zgoal.result()
             out = to_ros(res.result, result_cls)
             if res.status == STATUS_SUCCEEDED:
                 goal_handle.succeed()
+            elif self._closing.is_set():
+                log.warning("%s: goal aborted: %s", name, self._close_reason)
+                goal_handle.abort()
             elif res.status == STATUS_CANCELED:
                 # the Zenoh side may finish the cancel before rclpy has moved the goal to
                 # CANCELING (canceled() is refused before that): give it a moment
@@ -263,6 +349,11 @@ class Bridge:
                 goal_handle.abort()
             return out
 
+        def cancel_all() -> list[ClientGoal]:
+            with lock:
+                return [*pending.values(), *running.values()]
+
+        self._cancelers.append(cancel_all)
         self._keep.append(
             ActionServer(
                 self.node,
@@ -332,6 +423,7 @@ class Bridge:
     def start(self) -> threading.Thread:
         t = threading.Thread(target=self.spin, name="ros2-bridge", daemon=True)
         t.start()
+        self._spinner = t
         return t
 
     def _watch(self) -> None:
@@ -343,16 +435,47 @@ class Bridge:
                 except Exception:  # a shutting-down rclpy or Zenoh: the next look retries
                     log.debug("%s: subscription update failed", topic.name, exc_info=True)
 
-    def close(self) -> None:
-        """Stop serving; every thread the bridge started ends before this returns."""
+    def end_goals(self, reason: str = "the bridge is shutting down") -> int:
+        """Cancel every goal the bridge carries on the gateway (the robot stops) and end
+        each ROS goal (ABORTED, ``reason`` in the log), within :data:`CLOSE_GOALS_S`;
+        new goals are refused from now on. Returns the number of goals ended. The
+        executor must still spin (:meth:`close` calls this first)."""
+        self._close_reason = reason
+        self._close_deadline = time.monotonic() + CLOSE_GOALS_S
+        self._closing.set()
+        zgoals = [g for cancel_all in self._cancelers for g in cancel_all()]
+        for g in zgoals:  # one query each, at once; the answers come as they come
+            threading.Thread(target=_cancel_quietly, args=(g,), daemon=True).start()
+        deadline = self._close_deadline + 0.2
+        with self._goals_lock:
+            n = len(self._goals)
+            while self._goals and time.monotonic() < deadline:
+                self._goals_idle.wait(0.02)
+        if zgoals or n:
+            log.info("ended %d goals: %s", max(n, len(zgoals)), reason)
+        return max(n, len(zgoals))
+
+    def close(self, reason: str = "the bridge is shutting down") -> None:
+        """Stop serving: first end every goal the bridge carries (:meth:`end_goals`), so
+        that the robot stops and each ROS client gets its result; every thread the bridge
+        started ends before this returns."""
         if self._stop.is_set():
             return
+        t0 = time.monotonic()
+        if self._goals or any(c() for c in self._cancelers):
+            self.end_goals(reason)
+            self._flush_results()
+        t1 = time.monotonic()
+        self._closing.set()
         self._stop.set()
+        if self._spinner is not None and self._spinner is not threading.current_thread():
+            self._spinner.join(timeout=1)  # its spin_once returns within 0.1 s
         self._watcher.join(timeout=2)
         for topic in self._lazy:
             topic.stop()
         for latched in self._latched:
             latched.stop()
+        t2 = time.monotonic()
         for k in self._keep:
             try:
                 if hasattr(k, "undeclare"):
@@ -361,17 +484,60 @@ class Bridge:
                     k.destroy()
             except Exception:
                 pass
+        t3 = time.monotonic()
         self.executor.shutdown(timeout_sec=2.0)
+        t4 = time.monotonic()
         self.node.destroy_node()
         self.robot.close()
         if self._owns_rclpy and rclpy.ok():
             rclpy.shutdown()
+        log.info(
+            "closed in %.3f s (goals %.3f, topics %.3f, ROS entities %.3f, executor %.3f, "
+            "node and Zenoh %.3f)",
+            time.monotonic() - t0,
+            t1 - t0,
+            t2 - t1,
+            t3 - t2,
+            t4 - t3,
+            time.monotonic() - t4,
+        )
+
+    def _flush_results(self) -> None:
+        """Spin until rclpy has sent the results of the goals just ended (their
+        get_result responses go out from the executor), at most ``FLUSH_S``."""
+        deadline = time.monotonic() + FLUSH_S
+        servers = [k for k in self._keep if isinstance(k, ActionServer)]
+        while time.monotonic() < deadline:
+            # a result once set is sent by a task the executor runs on a next spin
+            if not any(_unsent_results(a) for a in servers) and not _tasks_left(self.executor):
+                return
+            time.sleep(0.005)
+        log.warning("some ROS results may not have gone out within %.1f s", FLUSH_S)
 
     def __enter__(self) -> Bridge:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _cancel_quietly(goal: ClientGoal) -> None:
+    try:
+        goal.cancel(timeout=CLOSE_GOALS_S)
+    except Exception as e:  # the gateway went away: its dead-man stops the robot anyway
+        log.warning("cancel of goal %s failed: %s", goal.goal_id, e)
+
+
+def _unsent_results(server: Any) -> bool:
+    """Whether ``server`` still has a result to send to a client waiting for it."""
+    futures = getattr(server, "_result_futures", {})
+    return any(not f.done() for f in futures.values())
+
+
+def _tasks_left(executor: Any) -> bool:
+    """Whether rclpy's executor has a task not yet done (such as sending a result)."""
+    tasks: list[Any] = list(getattr(executor, "_tasks", None) or ())  # no public view
+    return any(not t[0].done() for t in tasks)
 
 
 def _static_frames(msg: Any) -> tuple[Any, ...]:

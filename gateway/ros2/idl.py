@@ -52,8 +52,19 @@ FIELD_TYPES: Final[dict[tuple[str, str], str]] = {
 
 #: Fields the server adds on Zenoh only (ruling 10): the ROS types stay exactly as the
 #: document defines them, so a ROS client written for the real robot works unchanged.
+#: MoveRobot's feedback has no field in the document: its ROS feedback is empty (a ROS
+#: client still sees that a goal is alive); MoveRobot's and AutoCharging's results have
+#: no ``message`` there (the reason a goal failed is on Zenoh and in the bridge's log).
 ZENOH_ONLY: Final[frozenset[tuple[str, str]]] = frozenset(
-    {("SetProperty_Response", "success"), ("SetProperty_Response", "message")}
+    {
+        ("SetProperty_Response", "success"),
+        ("SetProperty_Response", "message"),
+        ("MoveRobot_Result", "message"),
+        ("MoveRobot_Feedback", "request_id"),
+        ("MoveRobot_Feedback", "progress"),
+        ("MoveRobot_Feedback", "state"),
+        ("AutoCharging_Result", "message"),
+    }
 )
 
 #: Field names the document spells in ways ROS does not allow (lowercase only there).
