@@ -92,3 +92,44 @@ def test_installed_packages_are_current(ros2_interfaces: Path) -> None:
     assert "tf2_msgs" in state  # built where the installed ROS lacks it
     assert ros2_interfaces == Path(sys.prefix).resolve()
     build.verify(ros2_interfaces)  # every type imports in a fresh interpreter
+
+
+def test_a_cached_build_unpacks_into_another_prefix(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """What CMake installed into one prefix, kept in the cache, lays into another: the
+    files that name the old prefix name the new one, the rest (the libraries) are the
+    same bytes; an archive naming a path outside the prefix is not trusted."""
+    monkeypatch.setenv("RGW_ROS2_CACHE", str(tmp_path / "cache"))
+    old, new = tmp_path / "old", tmp_path / "new"
+    export = old / "share" / "pkg" / "cmake" / "pkgExport.cmake"
+    lib = old / "lib" / "libpkg.so"
+    for f, data in (
+        (export, f'set(_IMPORT_PREFIX "{old}")\n'.encode()),
+        (lib, b"\x7fELF\0\0" + str(old).encode()),  # binary: left as it is
+    ):
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_bytes(data)
+    build._store("pkg", "ab" * 32, old.resolve(), [export.resolve(), lib.resolve()])
+    archive = build.cached("pkg", "ab" * 32)
+    assert archive is not None
+    assert build.cached("pkg", "cd" * 32) is None  # other sources: another key
+    assert build._unpack(archive, new.resolve())
+    assert (new / "share/pkg/cmake/pkgExport.cmake").read_text() == (
+        f'set(_IMPORT_PREFIX "{new.resolve()}")\n'
+    )
+    assert (new / "lib/libpkg.so").read_bytes() == lib.read_bytes()
+
+    import tarfile
+
+    evil = tmp_path / "evil.tar"
+    with tarfile.open(evil, "w") as tar:
+        tar.add(export, arcname=build._PREFIX_FILE)
+        tar.add(lib, arcname="../outside.so")
+    assert not build._unpack(evil, (tmp_path / "third").resolve())
+    assert not (tmp_path / "outside.so").exists()
+
+
+def test_the_cache_can_be_turned_off(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("RGW_ROS2_CACHE", "off")
+    assert build.cache_dir() is None and build.cached("pkg", "ab" * 32) is None

@@ -30,6 +30,15 @@ Each package installed carries the hash of its generated sources
 (``share/<package>/robot_gateway.sha256``); ``install`` skips a package whose hash
 matches, so running it again is cheap. A lock file keeps two builds into the same prefix
 from overlapping.
+
+A build is kept in a cache outside the environment (``platformdirs``' user cache,
+``robot-gateway/ros2-interfaces``; ``$RGW_ROS2_CACHE`` names another folder, ``off``
+none): an archive of what CMake installed, keyed by the package's source hash and by the
+Python, machine and ROS wheels it was built against. A new environment with the same key
+(a fresh clone's venv, a CI run) unpacks it instead of compiling, rewriting the old
+prefix in the few text files that name it (CMake exports, ``local_setup.*``: the
+libraries carry no paths); the verification below runs either way, and an unpacked
+package that fails it is built afresh. A machine without the cache still builds.
 """
 
 from __future__ import annotations
@@ -38,12 +47,15 @@ import contextlib
 import fcntl
 import hashlib
 import importlib.util
+import io
 import os
+import platform
 import re
 import shutil
 import subprocess
 import sys
 import sysconfig
+import tarfile
 import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -202,13 +214,16 @@ def install(
     force: bool = False,
     jobs: int | None = None,
     say: Callable[[str], None] = print,
+    use_cache: bool = True,
 ) -> list[str]:
     """Build and install the packages that are not current in ``prefix`` (default: this
-    environment), then verify them. Returns the packages built."""
+    environment), from the cache where it has them, then verify them. Returns the
+    packages built or unpacked."""
     prefix = Path(sys.prefix).resolve() if prefix is None else prefix.resolve()
     tools = check_toolchain(prefix)
     jobs = jobs or max(1, os.cpu_count() or 1)
-    built = []
+    built: list[str] = []
+    unpacked: list[str] = []
     with _locked(prefix):
         patched = patch_exports(prefix)
         if patched:
@@ -221,19 +236,139 @@ def install(
             if not force and installed_hash(prefix, pkg) == digest:
                 say(f"{pkg}: current")
                 continue
-            say(f"{pkg}: building")
-            with tempfile.TemporaryDirectory(prefix=f"rgw-{pkg}-") as tmp:
-                _build(Path(tmp), pkg, files, prefix, tools, jobs)
+            archive = cached(pkg, digest) if use_cache and not force else None
+            if archive is not None and _unpack(archive, prefix):
+                say(f"{pkg}: from the cache ({archive})")
+                unpacked.append(pkg)
+            else:
+                say(f"{pkg}: building")
+                with tempfile.TemporaryDirectory(prefix=f"rgw-{pkg}-") as tmp:
+                    installed = _build(Path(tmp), pkg, files, prefix, tools, jobs)
+                _store(pkg, digest, prefix, installed)
+                built.append(pkg)
             _write_atomic(prefix / "share" / pkg / STAMP, digest + "\n")
-            built.append(pkg)
-    verify(prefix)
+    try:
+        verify(prefix)
+    except BuildError:
+        if not unpacked:
+            raise
+        say(f"the cached {', '.join(unpacked)} did not verify: building them")
+        with _locked(prefix):
+            for pkg in unpacked:
+                (prefix / "share" / pkg / STAMP).unlink(missing_ok=True)
+                bad = cached(pkg, source_hash(sources()[pkg]))
+                if bad is not None:
+                    bad.unlink(missing_ok=True)
+        return built + install(prefix, jobs=jobs, say=say, use_cache=False)
     say(f"verified: every type of {', '.join(sources())} imports in {prefix}")
-    return built
+    return built + unpacked
+
+
+# --- the cache of built packages ---------------------------------------------------------
+
+_PREFIX_FILE: Final = ".rgw-prefix"
+
+
+def cache_dir() -> Path | None:
+    """Where built packages are kept, or None (``RGW_ROS2_CACHE=off``)."""
+    env = os.environ.get("RGW_ROS2_CACHE", "")
+    if env.lower() in ("off", "0", "no"):
+        return None
+    if env:
+        return Path(env)
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("robot-gateway")) / "ros2-interfaces"
+
+
+def _build_key() -> str:
+    """What a build depends on besides its sources: this Python, the machine, and the
+    versions of the ROS wheels and numpy it compiles against."""
+    from importlib import metadata
+
+    parts = [sys.version, platform.machine(), sys.implementation.cache_tag or ""]
+    for dist in ("ros-kilted-rclpy", "ros-kilted-rosidl-default-generators", "numpy"):
+        try:
+            parts.append(f"{dist}={metadata.version(dist)}")
+        except metadata.PackageNotFoundError:
+            parts.append(f"{dist}=none")
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:12]
+
+
+def cached(pkg: str, digest: str) -> Path | None:
+    """The cache's archive of ``pkg`` built from sources ``digest``, if there is one."""
+    where = cache_dir()
+    if where is None:
+        return None
+    path = where / f"{pkg}-{digest[:16]}-{_build_key()}.tar"
+    return path if path.is_file() else None
+
+
+def _store(pkg: str, digest: str, prefix: Path, installed: list[Path]) -> None:
+    """Keep what CMake installed for ``pkg``, relative to ``prefix`` (best effort: a
+    cache that cannot be written costs the next build, nothing else)."""
+    where = cache_dir()
+    if where is None or any(p.is_symlink() for p in installed):
+        return  # (CMake installs plain files here; a link would need its own care)
+    path = where / f"{pkg}-{digest[:16]}-{_build_key()}.tar"
+    try:
+        where.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=where, prefix=f".{path.name}.")
+    except OSError:
+        return
+    try:
+        with os.fdopen(fd, "wb") as f, tarfile.open(fileobj=f, mode="w") as tar:
+            data = str(prefix).encode()
+            info = tarfile.TarInfo(_PREFIX_FILE)
+            info.size = len(data)
+            tar.addfile(info, io.BytesIO(data))
+            for p in installed:
+                if p.is_file():
+                    tar.add(p, arcname=str(p.relative_to(prefix)), recursive=False)
+        os.replace(tmp, path)
+    except (OSError, ValueError, tarfile.TarError):
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+
+
+def _unpack(archive: Path, prefix: Path) -> bool:
+    """Lay a cached build into ``prefix``, the old prefix rewritten in text files.
+    False (nothing trusted) if the archive is unreadable or names a path outside it."""
+    try:
+        with tarfile.open(archive) as tar:
+            members = tar.getmembers()
+            head = tar.extractfile(_PREFIX_FILE)
+            if head is None:
+                return False
+            old = head.read().decode()
+            files = [m for m in members if m.name != _PREFIX_FILE]
+            targets = [(prefix / m.name).resolve() for m in files]
+            if not all(m.isfile() for m in files) or not all(
+                t.is_relative_to(prefix) for t in targets
+            ):
+                return False  # checked before anything is written
+            for m, target in zip(files, targets, strict=True):
+                src = tar.extractfile(m)
+                if src is None:
+                    return False
+                data = src.read()
+                if b"\0" not in data[:8192] and old.encode() in data:
+                    data = data.replace(old.encode(), str(prefix).encode())
+                target.parent.mkdir(parents=True, exist_ok=True)
+                fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
+                with os.fdopen(fd, "wb") as f:
+                    f.write(data)
+                os.chmod(tmp, m.mode & 0o777)
+                os.replace(tmp, target)
+    except (OSError, tarfile.TarError, UnicodeDecodeError, KeyError):
+        return False
+    return True
 
 
 def _build(
     tmp: Path, pkg: str, files: dict[str, str], prefix: Path, tools: Toolchain, jobs: int
-) -> None:
+) -> list[Path]:
+    """Configure, compile and install ``pkg``; the files CMake installed."""
     src, build = tmp / "src", tmp / "build"
     for rel, text in files.items():
         (src / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -266,6 +401,9 @@ def _build(
         if r.returncode != 0:
             tail = "\n".join((r.stdout + r.stderr).splitlines()[-40:])
             raise BuildError(f"{pkg}: `{' '.join(cmd[:2])}` failed:\n{tail}")
+    manifest = build / "install_manifest.txt"
+    lines = manifest.read_text().splitlines() if manifest.is_file() else []
+    return [Path(line) for line in lines if line and Path(line).is_relative_to(prefix)]
 
 
 def _prepend(first: str, rest: str | None) -> str:
