@@ -21,10 +21,16 @@ from schemas import JOINT_NAMES, Event, NavigationStatus, Path, PoseStamped
 HOME_Q = np.array([HOME[n] for n in JOINT_NAMES])
 
 
-def sim_wait(backend: SimBackend, seconds: float, timeout: float = 60.0) -> None:
+def _wall_bound(seconds: float, timeout: float | None) -> float:
+    # for a simulation that stopped, not for a slow one: a starved 2-core machine runs
+    # it at a tenth of real time or less
+    return time.monotonic() + (timeout if timeout is not None else 60.0 + 20.0 * seconds)
+
+
+def sim_wait(backend: SimBackend, seconds: float, timeout: float | None = None) -> None:
     """Wait until ``seconds`` of simulated time have passed."""
     t_end = backend.robot.time + seconds
-    deadline = time.monotonic() + timeout
+    deadline = _wall_bound(seconds, timeout)
     while backend.robot.time < t_end:
         if time.monotonic() > deadline:
             raise TimeoutError(f"the simulation did not advance {seconds} s")
@@ -32,11 +38,14 @@ def sim_wait(backend: SimBackend, seconds: float, timeout: float = 60.0) -> None
 
 
 def sim_until(
-    backend: SimBackend, pred: Callable[[], bool], seconds: float = 10.0, timeout: float = 60.0
+    backend: SimBackend,
+    pred: Callable[[], bool],
+    seconds: float = 10.0,
+    timeout: float | None = None,
 ) -> bool:
     """Poll ``pred`` until true or ``seconds`` of simulated time have passed."""
     t_end = backend.robot.time + seconds
-    deadline = time.monotonic() + timeout
+    deadline = _wall_bound(seconds, timeout)
     while True:
         if pred():
             return True

@@ -390,10 +390,18 @@ def test_frames_doc_gives_the_rigs_poses() -> None:
 
 def test_slow_and_latest_only_subscribers(sim_with_cameras: Any) -> None:
     """A camera subscriber that never keeps up does not hold back state: joint feedback
-    keeps flowing while it blocks; a one-slot ring channel holds only the newest frame."""
+    keeps flowing while it blocks; a one-slot ring channel holds only the newest frame.
+
+    Measured against the robot's own clock (the backend's, read in process, not through
+    Zenoh): on a starved machine the simulation itself runs slower than real time, so a
+    wall-clock window says nothing about what the subscriber was owed."""
     import zenoh
 
-    _, loc = sim_with_cameras
+    backend, loc = sim_with_cameras
+
+    def robot_time() -> float:
+        return float(backend.now().to_seconds())
+
     with open_session("client", connect=[loc]) as s:
         joints: list[float] = []
         stuck = threading.Event()
@@ -402,20 +410,22 @@ def test_slow_and_latest_only_subscribers(sim_with_cameras: Any) -> None:
             stuck.wait(0.5)  # a subscriber far slower than the camera's rate
 
         subs = [
-            s.declare_subscriber("feedback/joint_sim", lambda _smp: joints.append(time.time())),
+            s.declare_subscriber("feedback/joint_sim", lambda _smp: joints.append(1.0)),
             s.declare_subscriber("camera/left_eye", slow),
         ]
         ring = s.declare_subscriber("orbbec/front/rgb", zenoh.handlers.RingChannel(1))
         assert wait_until(lambda: len(joints) > 50, timeout=30)
-        n0 = len(joints)
-        time.sleep(2.0)
-        # 200 Hz feedback: a generous floor, so that CPU contention cannot fail it
-        assert len(joints) - n0 > 60, "state was held back by a slow camera subscriber"
+        n0, t0 = len(joints), robot_time()
+        assert wait_until(lambda: robot_time() - t0 >= 2.0, timeout=120)
+        owed = 200 * (robot_time() - t0)  # /feedback/joint_sim is 200 Hz of robot time
+        # half of it: the last messages of the span may still be on their way
+        assert len(joints) - n0 > 0.5 * owed, "state was held back by a slow camera subscriber"
         first = ring.handler.recv()
-        time.sleep(1.0)  # 8 frames come meanwhile; the ring keeps the last
+        t_first = CODEC.decode(first.payload.to_bytes(), Image, "msgpack").header.stamp
+        # 8 frames a second come meanwhile; the ring keeps the last
+        assert wait_until(lambda: robot_time() - t_first.to_seconds() >= 2.0, timeout=120)
         newest = ring.handler.recv()
         assert ring.handler.try_recv() is None
-        t_first = CODEC.decode(first.payload.to_bytes(), Image, "msgpack").header.stamp
         t_new = CODEC.decode(newest.payload.to_bytes(), Image, "msgpack").header.stamp
         assert t_new.to_seconds() - t_first.to_seconds() > 0.3
         stuck.set()

@@ -57,8 +57,11 @@ def test_asyncio_client(gateway_process: GatewayProcess) -> None:
 
 @pytest.fixture(scope="module")
 def sim_process(tmp_path_factory: pytest.TempPathFactory) -> Iterator[GatewayProcess]:
-    """``rgw sim`` in a subprocess, as a user starts it (twice real time)."""
-    gp = GatewayProcess(free_port(), tmp_path_factory.mktemp("sim"), "--speed", "2", command="sim")
+    """``rgw sim`` in a subprocess, as a user starts it (twice real time; no example
+    watches a camera, so no renderer)."""
+    gp = GatewayProcess(
+        free_port(), tmp_path_factory.mktemp("sim"), "--speed", "2", "--no-cameras", command="sim"
+    )
     try:
         gp.wait_ready(timeout=60)
         yield gp

@@ -86,9 +86,19 @@ def send_goal(robot: Robot, x: float, y: float, yaw: float, sec: int, frame: str
     )
 
 
-def wait_state(w: NavWatch, sec: int, states: set[str], timeout: float = 60.0) -> NavigationStatus:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+def wait_state(
+    w: NavWatch,
+    sec: int,
+    states: set[str],
+    timeout: float = 60.0,
+    b: SimBackend | None = None,
+) -> NavigationStatus:
+    """The goal's first status in ``states``, within ``timeout`` s of the robot's time
+    where ``b`` is given (and ten times that of wall time at most: a loaded machine runs
+    the simulation slower than real time), else of wall time."""
+    deadline = time.monotonic() + (10 * timeout if b is not None else timeout)
+    t_end = b.robot.time + timeout if b is not None else math.inf
+    while time.monotonic() < deadline and (b is None or b.robot.time < t_end):
         s = w.by_stamp(sec)
         if s and s[-1].state in states:
             return s[-1]
@@ -214,10 +224,10 @@ def test_unreachable_goals_fail_at_once_with_the_reason(
         (12, (4.8, 2.8), "does not fit"),  # in the corner, closer to the walls than the base
         (13, (1e308, 0.0), "outside the map"),  # was OverflowError, its cell being inf
     ):
-        t0 = time.monotonic()
+        t0 = nav.b.robot.time
         send_goal(robot, x, y, 0.0, sec=sec)
-        s = wait_state(w, sec, {"failed", "reached", "canceled"}, timeout=10)
-        assert time.monotonic() - t0 < 2.0
+        s = wait_state(w, sec, {"failed", "reached", "canceled"}, timeout=10, b=nav.b)
+        assert nav.b.robot.time - t0 < 2.0  # at once: before the robot's clock moved 2 s
         assert s.state == "failed" and why in s.reason, s
         deadline = time.monotonic() + 10
         while not any(e.code == "goal_failed" and why in e.message for e in w.events):
@@ -240,12 +250,12 @@ def test_a_goal_beyond_the_doorway_behind_an_obstacle_is_reached(
     key = key_of("_sim/place_obstacle", robot.node.namespace)
     try:
         send_goal(robot, *DOOR_GOAL, sec=20)
-        wait_state(w, 20, {"driving"}, timeout=10)
+        wait_state(w, 20, {"driving"}, timeout=10, b=b)
         assert sim_until(b, lambda: w.pose()[0] > 0.1, 10.0), "it does not drive"
         paths_before = len(w.paths)
         r = robot.node.query(key, SimReply, {"name": "box_0", "x": BOX[0], "y": BOX[1]}, 5.0)
         assert r.success, r.message
-        s = wait_state(w, 20, {"reached", "failed", "canceled"}, timeout=120)
+        s = wait_state(w, 20, {"reached", "failed", "canceled"}, timeout=120, b=b)
         assert s.state == "reached", s
         sim_wait(b, 0.5)  # let it settle
     finally:

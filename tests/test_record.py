@@ -183,7 +183,11 @@ def test_recorded_equals_published(gw: tuple[Gateway, int], tmp_path: Path) -> N
         reader = make_reader(f)
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
-        assert summary.statistics.message_count == len(msgs) + len(events)
+        # the statistics count them too (the gateway's own periodic topics, which a slow
+        # run may catch once, are not what was published here)
+        counts = summary.statistics.channel_message_counts
+        ours = [c.id for c in summary.channels.values() if c.topic in TYPES]
+        assert sum(counts.get(i, 0) for i in ours) == len(msgs) + len(events)
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
     assert meta["robot_gateway"]["clock"] == "wall"
     assert not (tmp_path / "run.mcap.part").exists()

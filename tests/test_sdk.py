@@ -257,6 +257,10 @@ def test_subscription_is_iterable_with_recv_and_try_recv(robot: Robot) -> None:
             if len(got) == 3:
                 break
         assert len(got) == 3
+    # closed: what was queued can still be taken (a loaded machine queues some), then
+    # nothing comes any more
+    left = [joints.try_recv() for _ in range(6)]
+    assert None in left
     with pytest.raises(GatewayError, match="closed"):
         joints.recv(timeout=1)
     assert list(joints) == []

@@ -101,7 +101,8 @@ class Motion:
 class Reach:
     """A command sent on a topic and followed on its feedback: done when every joint is
     within ``tol`` of the target, or when they have stopped moving (by less than half
-    ``tol`` over ``settle_s``) short of it. ``cancel()`` holds them where they are."""
+    ``tol`` over ``settle_s`` of the feedback's own stamps) short of it. ``cancel()``
+    holds them where they are."""
 
     def __init__(
         self,
@@ -127,7 +128,11 @@ class Reach:
             return
         msg = self._feed.latest()
         p = self._read(msg)
-        now = time.monotonic()
+        # the robot's clock, where the feedback has one: a simulation slower than real time
+        # (a loaded machine) moves its joints slowly in wall time, but not in its own
+        header = getattr(msg, "header", None)
+        stamp = header.stamp.to_seconds() if header is not None else 0.0
+        now = stamp if stamp > 0 else time.monotonic()
         self.position = p
         if self.target is not None and np.all(np.abs(p - self.target) <= self.tol):
             self.reached = self._done = True

@@ -45,6 +45,8 @@ class Subscription:
 
     def _on(self, msg: Any) -> None:
         with self._cond:
+            if self._closed:  # Zenoh's thread may still deliver one after the undeclare
+                return
             self._fifo.append(msg)
             self._latest = msg
             self.count += 1
