@@ -2,7 +2,7 @@
 PY ?= .venv/bin/python
 VENV ?= .venv
 
-.PHONY: install test lint typecheck docs bench serve clean check
+.PHONY: install test test-fast lint typecheck docs bench serve clean check
 
 $(VENV)/bin/python:
 	python3 -m venv $(VENV)
@@ -12,7 +12,11 @@ install: $(VENV)/bin/python
 	$(PY) -m pip install -q -e ".[test]"
 
 test:
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
+
+# the inner loop: no simulator, gateway or other process (at most 90 s)
+test-fast:
+	$(PY) -m pytest -q -m "not slow"
 
 lint:
 	$(PY) -m ruff check .

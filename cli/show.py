@@ -14,8 +14,8 @@ import msgspec.inspect as mi
 def type_name(t: mi.Type) -> str:
     if isinstance(t, mi.StructType):
         return t.cls.__name__
-    if isinstance(t, mi.LiteralType):
-        return " | ".join(str(v) for v in t.values)
+    if isinstance(t, mi.LiteralType):  # an empty string allowed shows as ""
+        return " | ".join(str(v) if v != "" else '""' for v in t.values)
     if isinstance(t, (mi.ListType, mi.VarTupleType)):
         return type_name(t.item_type) + "[]"
     if isinstance(t, mi.TupleType):

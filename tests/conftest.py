@@ -12,6 +12,7 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -117,16 +118,61 @@ def wait_until(pred, timeout: float = 5.0, interval: float = 0.01) -> bool:  # t
         time.sleep(interval)
 
 
-#: Seconds for the first test that needs the ROS 2 interface packages: it builds them
-#: (one to three minutes on two cores, longer on a loaded machine); the rest keep the
-#: suite's per-test limit.
+#: Seconds for the first test of a process that needs the ROS 2 interface packages: it
+#: builds them, or waits for the other worker's build (one to three minutes on two cores,
+#: longer on a loaded machine); the rest keep the suite's per-test limit.
 ROS2_BUILD_TIMEOUT = 1200
+_ros2_built = False
 
 
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    first = next((i for i in items if "ros2_interfaces" in getattr(i, "fixturenames", ())), None)
-    if first is not None:
-        first.add_marker(pytest.mark.timeout(ROS2_BUILD_TIMEOUT))
+#: Fixtures that start a process or a simulator: a test using one is ``slow`` (so is one
+#: using a module-scoped fixture, and one marked so by hand), outside the fast tier.
+SLOW_FIXTURES = frozenset({"gateway_process", "ros2_interfaces"})
+
+
+def _module_scoped(item: pytest.Item) -> bool:
+    """Whether the test uses a fixture that lives for its module (a simulator, a bridge):
+    such a module runs in one xdist worker, so that the fixture is made once."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return False
+    return any(
+        fd.scope in ("module", "package", "class")
+        for defs in info.name2fixturedefs.values()
+        for fd in defs
+    )
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Group each module with a module-scoped fixture for ``--dist loadgroup``, and run
+    those groups first (the longest pieces of work first, so that neither worker is left
+    with one at the end); the rest follow, spread test by test."""
+    grouped: dict[str, list[pytest.Item]] = {}
+    loose: list[pytest.Item] = []
+    modules: dict[str, list[pytest.Item]] = {}
+    for item in items:
+        mod = item.nodeid.split("::", 1)[0]
+        modules.setdefault(mod, []).append(item)
+        if _module_scoped(item) or SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
+    for mod, its in modules.items():
+        if any(_module_scoped(i) for i in its):
+            for i in its:
+                i.add_marker(pytest.mark.xdist_group(mod))
+            grouped[mod] = its
+        else:
+            loose.extend(its)
+    items[:] = [i for its in grouped.values() for i in its] + loose
+
+
+@pytest.hookimpl(hookwrapper=True, tryfirst=True)
+def pytest_runtest_protocol(item: pytest.Item) -> Iterator[None]:
+    # outermost, so that pytest-timeout (a wrapper too) reads the mark added here
+    global _ros2_built
+    if not _ros2_built and "ros2_interfaces" in getattr(item, "fixturenames", ()):
+        item.add_marker(pytest.mark.timeout(ROS2_BUILD_TIMEOUT))
+        _ros2_built = True
+    yield
 
 
 @pytest.fixture(scope="session")
@@ -143,3 +189,23 @@ def ros2_interfaces() -> Path:
         pytest.skip(str(e))
     build.install(prefix, say=lambda _: None)
     return prefix
+
+
+#: A test outside the slow tier that takes longer than this (call and set-up, seconds)
+#: is named at the end of the run, so the fast tier stays fast as tests are added.
+FAST_TIER_BUDGET = 2.0
+_over_budget: list[tuple[str, float]] = []
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    # (in the xdist controller too: the workers' reports come here, with their keywords)
+    fast = report.when in ("setup", "call") and "slow" not in report.keywords
+    if fast and report.duration > FAST_TIER_BUDGET:
+        _over_budget.append((report.nodeid, report.duration))
+
+
+def pytest_terminal_summary(terminalreporter: Any) -> None:
+    if _over_budget:
+        terminalreporter.section("fast tier over budget: mark these @pytest.mark.slow")
+        for nodeid, seconds in sorted(_over_budget, key=lambda x: -x[1]):
+            terminalreporter.write_line(f"{seconds:6.2f}s {nodeid}")

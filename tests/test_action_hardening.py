@@ -187,6 +187,7 @@ def test_goals_in_flight_are_capped_without_a_thread_each(pair: tuple[Node, Node
     assert cli.send_goal(goal).result(timeout=10).status == S.STATUS_SUCCEEDED  # room again
 
 
+@pytest.mark.slow
 def test_finished_goals_retire_from_the_status_list(pair: tuple[Node, Node]) -> None:
     server, client = pair
     ActionServer(
@@ -214,6 +215,7 @@ def test_finished_goals_retire_from_the_status_list(pair: tuple[Node, Node]) -> 
     assert max(lengths) < 40 and lengths[-1] <= 2, (max(lengths), lengths[-5:])
 
 
+@pytest.mark.slow
 def test_ended_goals_are_kept_as_small_records_and_capped(pair: tuple[Node, Node]) -> None:
     # the 30-minute soak's RSS grew with every goal until 1,000 had ended: each was kept
     # as the ServerGoal that ran it (two Events, their Conditions, locks: ~4 kB)

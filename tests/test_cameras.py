@@ -96,6 +96,7 @@ def re_escape(s: str) -> str:
     return re.escape(s)
 
 
+@pytest.mark.slow
 def test_rgw_sim_without_opengl_stops_at_start_and_says_how_to_fix(tmp_path: Path) -> None:
     """Cameras asked for (the default) but no OpenGL context to be had (an EGL device
     that does not exist): ``rgw sim`` ends at start-up, with the cause and both ways out,
@@ -125,6 +126,7 @@ def test_rgw_sim_without_opengl_stops_at_start_and_says_how_to_fix(tmp_path: Pat
     assert "MUJOCO_GL=nonsense" in last and "set MUJOCO_GL=egl" in last, last
 
 
+@pytest.mark.slow
 def test_bad_camera_setting_stops_rgw_sim_at_start(tmp_path: Path) -> None:
     r = subprocess.run(
         [sys.executable, "-m", "cli.main", "sim", "--camera", "orbbec_rear=640x480@500"],
@@ -487,6 +489,7 @@ def test_a_full_shared_memory_pool_falls_back_to_bytes() -> None:
     assert not enabled(off) and SharedImages.open(off, 1 << 20) is None
 
 
+@pytest.mark.slow
 def test_a_dead_renderer_is_told_on_info_and_events(tmp_path: Path) -> None:
     """The renderer dies (here: killed, as a crash or the OOM killer would): the camera
     topics turn unavailable on ``_gateway/info`` and an event says why, while the rest

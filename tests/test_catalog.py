@@ -101,6 +101,7 @@ def test_interface_doc_is_current() -> None:
     )
 
 
+@pytest.mark.slow
 def test_json_schema_folder_is_current(tmp_path: Path) -> None:
     subprocess.run(
         [sys.executable, "-m", "cli.main", "schema", "--all", "--out", str(tmp_path)],
@@ -117,6 +118,7 @@ def test_json_schema_folder_is_current(tmp_path: Path) -> None:
     assert "StopMove" in goal["properties"]["type"]["enum"]
 
 
+@pytest.mark.slow
 def test_rgw_list_json_lists_all_71_names() -> None:
     out = subprocess.run(
         [sys.executable, "-m", "cli.main", "list", "--json"],

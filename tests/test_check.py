@@ -210,6 +210,7 @@ def test_the_exit_status_and_the_table(none_gateway: GatewayProcess) -> None:
     assert "checks:" in r.stdout.splitlines()[-1]
 
 
+@pytest.mark.slow
 def test_usage_and_no_gateway() -> None:
     nothing = locator(free_port())
     r = rgw_check(nothing, "--only", "no_such.check")

@@ -42,11 +42,13 @@ def test_every_help_has_an_example(command: str, capsys: pytest.CaptureFixture[s
     assert "examples:\n  rgw " + command in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_list_table() -> None:
     out = rgw("list").stdout
     assert "/control/move_robot_sim" in out and "71 names" in out
 
 
+@pytest.mark.slow
 def test_info_call_and_errors(gateway: Gateway, port: int) -> None:
     ep = ["--connect", locator(port)]
     info = json.loads(rgw("info", "--json", *ep).stdout)
@@ -60,6 +62,7 @@ def test_info_call_and_errors(gateway: Gateway, port: int) -> None:
     assert json.loads(err.stdout.strip().splitlines()[-1])["error"]["code"] == "unavailable"
 
 
+@pytest.mark.slow
 def test_action_prints_feedback_and_result(gateway: Gateway, port: int) -> None:
     out = rgw(
         "action",
@@ -86,6 +89,7 @@ def test_action_prints_feedback_and_result(gateway: Gateway, port: int) -> None:
     assert rej.returncode == exitcodes.USAGE and "target_mode.mode: 7 is not one of" in rej.stderr
 
 
+@pytest.mark.slow
 def test_action_ctrl_c_cancels(tmp_path: Path) -> None:
     port = free_port()
     # Slow services (2 s a step), so the switch is surely still running at Ctrl-C.
@@ -122,6 +126,7 @@ def _ctrl_c(port: int) -> None:
     assert proc.returncode == exitcodes.CANCELED
 
 
+@pytest.mark.slow
 def test_pub_checks_and_echo(gateway: Gateway, port: int, robot: Robot) -> None:
     ep = ["--connect", locator(port)]
     bad = rgw("pub", "/control/cmd_vel", '{"linear": {"x": 4}}', *ep)
@@ -148,6 +153,7 @@ def test_pub_checks_and_echo(gateway: Gateway, port: int, robot: Robot) -> None:
     assert ev["source"] == "/control/omni_chassis" and ev["code"] == "unavailable"
 
 
+@pytest.mark.slow
 def test_echo_hz(gateway: Gateway, port: int) -> None:
     proc = subprocess.Popen(
         [
@@ -181,6 +187,7 @@ def test_echo_hz(gateway: Gateway, port: int) -> None:
     assert 0.5 < rate < 2.0  # the supervisor publishes at 1 Hz
 
 
+@pytest.mark.slow
 def test_schema() -> None:
     out = json.loads(rgw("schema", "sensor_msgs/msg/JointState").stdout)
     assert set(out["$defs"]["JointState"]["properties"]) == {
@@ -193,6 +200,7 @@ def test_schema() -> None:
     assert rgw("schema", "nope/msg/Nothing").returncode != 0
 
 
+@pytest.mark.slow
 def test_help_lists_every_exit_status_and_version() -> None:
     out = rgw("--help").stdout
     for code, meaning in exitcodes.MEANINGS.items():
@@ -202,6 +210,7 @@ def test_help_lists_every_exit_status_and_version() -> None:
     assert v.returncode == 0 and v.stdout.startswith("rgw ") and "wire contract" in v.stdout
 
 
+@pytest.mark.slow
 def test_echo_says_when_the_gateway_goes_and_comes_back(tmp_path: Path) -> None:
     import queue
     import threading

@@ -55,6 +55,7 @@ def test_proto_is_a_message_to_edit(run: Run, name: str) -> None:
         assert set(message(out, part)) == {f for f in part.__struct_fields__}
 
 
+@pytest.mark.slow
 def test_completion_scripts(tmp_path: Path) -> None:
     bash = rgw("completion", "bash")
     assert bash.returncode == 0
@@ -102,7 +103,8 @@ def test_schema_as_text_like_interface_show(run: Run) -> None:
     lines = out.splitlines()
     assert lines[0].startswith("/control/move_robot  (act, robot_interfaces/action/MoveRobot")
     assert "goal: MoveRobot_Goal" in out and "feedback: MoveRobot_Feedback" in out
-    assert "  motion_group: BothArms | Primary | Secondary | Torso | WholeBody" in lines
+    # "" for StopMove alone (ruling 24)
+    assert '  motion_group: "" | BothArms | Primary | Secondary | Torso | WholeBody = ""' in lines
     assert "  target: float[] = []" in lines
     code, out, _ = run("schema", "std_msgs/msg/Header", "--text")
     assert code == 0 and "    nanosec: int [0, 1000000000) = 0" in out.splitlines()

@@ -55,6 +55,7 @@ def one_plain_line(err: str) -> None:
     assert "Traceback" not in err and ".rs:" not in err, err
 
 
+@pytest.mark.slow
 def test_no_gateway_fails_at_once_with_a_hint(run: Run) -> None:
     dead = locator(free_port())  # nothing listens there
     t0 = time.monotonic()
@@ -86,6 +87,7 @@ def test_locators_people_type(null_port: int, run: Run) -> None:
     one_plain_line(err)
 
 
+@pytest.mark.slow
 def test_serve_refuses_a_port_in_use_and_a_bad_listen(tmp_path: Path) -> None:
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))

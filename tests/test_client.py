@@ -51,6 +51,7 @@ def test_names_resolve_to_what_the_gateway_serves(robot: Robot) -> None:
         robot.resolve("/feedback/nothing")
 
 
+@pytest.mark.slow
 def test_status_topic_and_mode_switch(robot: Robot) -> None:
     status = robot.subscribe("/supervisor/system_status")
     first = status.wait(timeout=5)
@@ -102,6 +103,7 @@ def test_unavailable_service_and_command_event(robot: Robot) -> None:
     assert ev.source == "/control/joint_position_sim" and ev.code == "unavailable"
 
 
+@pytest.mark.slow
 def test_two_gateways_in_namespaces_do_not_see_each_other(tmp_path: Path) -> None:
     pa, pb = free_port(), free_port()
     a = Gateway(NullBackend(), namespace="r1", listen=[locator(pa)], state_dir=tmp_path / "a")
@@ -137,6 +139,7 @@ def test_two_gateways_in_namespaces_do_not_see_each_other(tmp_path: Path) -> Non
         a.close()
 
 
+@pytest.mark.slow
 def test_asyncio_client(gateway: Gateway, port: int) -> None:
     async def main() -> tuple[int, int, str]:
         robot = await connect_async(locator(port))

@@ -81,6 +81,7 @@ def left(offset: dict[int, float]) -> list[float]:
     return x.tolist()
 
 
+@pytest.mark.slow
 def test_limits_are_never_exceeded(rig: Rig) -> None:
     lim = rig.ctl.limits  # SpeedRatio 1, SafeLevel 0.5
     worst = {"q": 0.0, "qd": 0.0, "tau": 0.0}
@@ -114,6 +115,7 @@ def test_a_target_beyond_a_joint_range_is_refused_and_nothing_moves(rig: Rig) ->
     assert np.max(np.abs(rig.plant.q - q0)) < 1e-6
 
 
+@pytest.mark.slow
 def test_queue_order_and_ids(rig: Rig) -> None:
     done: list[int] = []
     ms = [rig.goal("MoveJoint", target=left({0: d})) for d in (0.2, -0.1, 0.0)]
@@ -182,6 +184,7 @@ def test_collision_faults_holds_and_clear_error_recovers(rig: Rig) -> None:
     assert rig.finish(rig.goal("MoveJoint", target=left({}))).success
 
 
+@pytest.mark.slow
 def test_joint_impedance_deflects_by_the_torque_over_the_stiffness(rig: Rig) -> None:
     assert rig.prop("SwitchRunMode", "1")[1]
     assert rig.ctl.mode == RunMode.JOINT_IMPEDANCE
@@ -198,6 +201,7 @@ def test_joint_impedance_deflects_by_the_torque_over_the_stiffness(rig: Rig) -> 
     assert abs(rig.plant.q[J["LEFT_J4"]] - q0[J["LEFT_J4"]]) < 2e-3
 
 
+@pytest.mark.slow
 def test_drag_yields_and_stays_where_it_is_left(rig: Rig) -> None:
     assert rig.prop("EnableDrag", "1")[1]
     assert rig.ctl.mode == RunMode.DRAG
@@ -218,6 +222,7 @@ def test_drag_yields_and_stays_where_it_is_left(rig: Rig) -> None:
     assert rig.finish(rig.goal("MoveJoint", target=left({}))).success
 
 
+@pytest.mark.slow
 def test_cartesian_impedance_holds_the_tool_and_springs_back(rig: Rig) -> None:
     rig.kin.forward(rig.plant.q)
     p0 = rig.kin.tool_se3("left").translation.copy()

@@ -108,6 +108,7 @@ def at_rest(s: Sample) -> bool:
     return s[1] < ARM_REST and s[2] < BASE_REST
 
 
+@pytest.mark.slow
 def test_a_killed_stop_on_loss_client_brings_the_robot_to_a_standstill(
     rig: tuple[SimBackend, Robot, str],
 ) -> None:
@@ -150,6 +151,7 @@ def rec_speed(b: SimBackend) -> float:
     return float(np.abs(b.periphery.base.measured()[1]).max())
 
 
+@pytest.mark.slow
 def test_a_killed_client_without_the_flag_changes_nothing(
     rig: tuple[SimBackend, Robot, str],
 ) -> None:
@@ -173,6 +175,7 @@ def test_a_killed_client_without_the_flag_changes_nothing(
     assert not any(e.code == "client_lost" for e in events)
 
 
+@pytest.mark.slow
 def test_a_vanished_stop_on_loss_client_cancels_its_navigation(tmp_path: Path) -> None:
     """A navigation goal (nav2_pose) drives the base on its own: the dead-man cancels
     it too, and the base comes to rest."""

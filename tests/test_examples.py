@@ -27,6 +27,7 @@ def run(script: str, *args: str) -> str:
     return out.stdout
 
 
+@pytest.mark.slow
 def test_plain_zenoh(tmp_path: Path) -> None:
     gp = GatewayProcess(free_port(), tmp_path)  # publishes MessagePack, as `rgw sim` does
     try:

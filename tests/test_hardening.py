@@ -172,6 +172,7 @@ def test_oversize_command_gets_one_short_event(null_gw: tuple[Gateway, Raw]) -> 
     assert raw.event_sizes[0] < 300
 
 
+@pytest.mark.slow
 def test_a_request_zenoh_will_not_reassemble_leaves_the_gateway_serving(
     null_gw: tuple[Gateway, Raw],
 ) -> None:
@@ -219,6 +220,7 @@ def test_a_refused_request_is_answered_briefly(
     assert r["size"] < 700, r["err"]
 
 
+@pytest.mark.slow
 def test_refusal_logs_are_rate_limited_and_count_what_they_drop(
     null_gw: tuple[Gateway, Raw], caplog: pytest.LogCaptureFixture
 ) -> None:
@@ -254,6 +256,7 @@ def test_quote_and_clip() -> None:
 # --- rgw sim|serve --read-only ----------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_read_only_gateway_refuses_every_command_and_says_why(tmp_path: Path) -> None:
     from .conftest import GatewayProcess
 
@@ -288,6 +291,7 @@ def _ok(raw: Raw, key: str) -> bool:
 # --- item 12: a clean shutdown is quiet -----------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_clean_shutdown_of_rgw_sim_leaks_nothing(tmp_path: Path) -> None:
     """``rgw sim`` stopped by SIGTERM after a motion prints no "nanobind: leaked" lines
     (a gateway of before the core's loop printed about twenty: Ruckig objects alive at

@@ -56,6 +56,7 @@ def restart(gps: list[GatewayProcess], tmp_path: Path) -> GatewayProcess:
     return gp
 
 
+@pytest.mark.slow
 def test_lost_then_back_and_going_on(restartable: list[GatewayProcess], tmp_path: Path) -> None:
     gp = restartable[0]
     with connect(gp.locator) as robot:
@@ -84,6 +85,7 @@ def test_lost_then_back_and_going_on(restartable: list[GatewayProcess], tmp_path
         assert robot.connection.epoch == 1
 
 
+@pytest.mark.slow
 def test_a_goal_across_a_restart_is_unknown(
     restartable: list[GatewayProcess], tmp_path: Path
 ) -> None:
@@ -104,6 +106,7 @@ def test_a_goal_across_a_restart_is_unknown(
         assert exc.value.code == "unknown_after_restart" and goal.done()
 
 
+@pytest.mark.slow
 def test_reconnect_false_ends_at_once(restartable: list[GatewayProcess]) -> None:
     gp = restartable[0]
     with connect(gp.locator, reconnect=False) as robot:
@@ -138,6 +141,7 @@ def test_contract_major_mismatch_is_a_clear_error() -> None:
     assert CODEC  # (the codec the fake replies with is the real one)
 
 
+@pytest.mark.slow
 def test_state_older_than_the_bound_is_refused(tmp_path: Path) -> None:
     port = free_port()
     gw = Gateway(SimBackend(speed=1.0), listen=[locator(port)], state_dir=tmp_path)

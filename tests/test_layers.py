@@ -13,6 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from .conftest import ROOT
 
 
@@ -25,12 +27,14 @@ def _lint_imports(root: Path) -> subprocess.CompletedProcess[str]:
     )
 
 
+@pytest.mark.slow
 def test_import_contracts_hold() -> None:
     r = _lint_imports(ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "0 broken" in r.stdout
 
 
+@pytest.mark.slow
 def test_a_backward_import_breaks_the_contract(tmp_path: Path) -> None:
     """The contract can fail: a copy of the tree whose server imports backends breaks it."""
     for top in ("schemas", "gateway", "backends", "cli"):

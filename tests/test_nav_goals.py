@@ -400,6 +400,7 @@ def test_the_obstacle_layer_marks_and_clears() -> None:
     assert not cm.obstacles.any(), "the wall was thickened by its own returns"
 
 
+@pytest.mark.slow
 def test_the_outline_is_the_robots_and_the_doorway_path_clears_the_arms() -> None:
     """Issue 12: the arms and hands stick out beyond the base (a hand hit the doorway's
     frame, a protective stop). Every collision geom of the robot at home (MuJoCo's

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from backends.navstack.costmap import Costmap
 from backends.navstack.heading_lattice import HeadingLattice
@@ -83,6 +84,7 @@ def test_the_plan_around_a_box_into_the_doorway_fits_the_outline() -> None:
     assert pl.last_search == "grid"
 
 
+@pytest.mark.slow
 def test_following_the_plan_never_touches_anything() -> None:
     """The navigator's task (planner, controller, replanning) drives a unicycle from
     the start pose; the box appears once it has moved 0.1 m. It reaches the goal beyond

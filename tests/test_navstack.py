@@ -117,6 +117,7 @@ def test_a_save_interrupted_before_the_yaml_lists_nothing(
     assert store.names() == ["half"]
 
 
+@pytest.mark.slow
 def test_kill_9_in_the_middle_of_saves_leaves_whole_maps_or_none(tmp_path: Path) -> None:
     code = textwrap.dedent(f"""
         import sys, numpy as np
@@ -190,6 +191,7 @@ def test_distance_field_gradient_matches_finite_differences() -> None:
 # --- SLAM -------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_slam_maps_both_rooms_and_closes_the_loop() -> None:
     path = loop_path(0.05)
     odo = DriftingOdometry(path[0])
@@ -218,6 +220,7 @@ def test_slam_maps_both_rooms_and_closes_the_loop() -> None:
 # --- localization -----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_particle_filter_converges_from_a_wrong_guess_and_tracks() -> None:
     ref = reference_map()
     pf = ParticleFilter(ref, seed=1)

@@ -169,6 +169,7 @@ def record_in_process(
         rec.stop()
 
 
+@pytest.mark.slow
 def test_recorded_equals_published(gw: tuple[Gateway, int], tmp_path: Path) -> None:
     _, port = gw
     msgs = messages(400)
@@ -193,6 +194,7 @@ def test_recorded_equals_published(gw: tuple[Gateway, int], tmp_path: Path) -> N
     assert not (tmp_path / "run.mcap.part").exists()
 
 
+@pytest.mark.slow
 def test_play_publishes_what_was_recorded(gw: tuple[Gateway, int], tmp_path: Path) -> None:
     _, port = gw
     msgs = messages(200)
@@ -273,6 +275,7 @@ def test_bad_names_and_existing_files(
     assert "is a folder" in refused("play", str(tmp_path))
 
 
+@pytest.mark.slow
 def test_damaged_files_give_a_clear_message(gw: tuple[Gateway, int], tmp_path: Path) -> None:
     _, port = gw
     good = tmp_path / "good.mcap"
@@ -288,6 +291,7 @@ def test_damaged_files_give_a_clear_message(gw: tuple[Gateway, int], tmp_path: P
     assert "ends early" in out.stderr and "played " in out.stderr
 
 
+@pytest.mark.slow
 def test_full_disk_stops_cleanly_and_the_file_stays_readable(
     gw: tuple[Gateway, int], tmp_path: Path
 ) -> None:
@@ -359,6 +363,7 @@ def test_full_disk_stops_cleanly_and_the_file_stays_readable(
     assert f"{n:,} on" in info.stdout
 
 
+@pytest.mark.slow
 def test_a_gateway_that_goes_away_ends_the_recording(tmp_path: Path) -> None:
     """`rgw record --duration 120` on a gateway killed mid-recording (by its pid): the
     recorder says so at once and exits NO_GATEWAY, its file closed and readable to the end."""
@@ -421,6 +426,7 @@ def test_a_gateway_that_goes_away_ends_the_recording(tmp_path: Path) -> None:
     assert not path.with_name(path.name + ".part").exists()
 
 
+@pytest.mark.slow
 def test_record_a_simulation_in_simulated_time(tmp_path: Path) -> None:
     """`rgw record` on `rgw sim`: joints, a goal's feedback and status, the clock; times
     are simulation time and stop after --duration of it."""

@@ -18,6 +18,7 @@ from .strategies import strategy_for
 TYPES = sorted(all_types().items())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "type_"), TYPES, ids=[n for n, _ in TYPES])
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())

@@ -385,6 +385,7 @@ def test_closing_the_client_ends_what_waits(sim: Any) -> None:
         other.stop()
 
 
+@pytest.mark.slow
 def test_gripper_closes_and_opens(tmp_path: Path) -> None:
     port = free_port()
     gw = Gateway(

@@ -34,6 +34,7 @@ def both_arms_moving(b: SimBackend, fast: float = 0.2) -> bool:
     return all(float(np.max(np.abs(qd[idx]))) > fast for idx in ARM_IDX.values())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("goal", [{"type": "StopMove"}, {"type": "StopMove", "motion_group": ""}])
 def test_stop_move_without_a_group_stops_both_arms(
     sim: tuple[SimBackend, Robot], goal: dict[str, str]

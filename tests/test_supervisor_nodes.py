@@ -6,6 +6,8 @@ from __future__ import annotations
 import threading
 from pathlib import Path
 
+import pytest
+
 from backends import NullBackend
 from gateway.client import connect
 from gateway.server import Gateway
@@ -46,6 +48,7 @@ class Host:
         )
 
 
+@pytest.mark.slow
 def test_modes_start_and_stop_their_nodes(tmp_path: Path) -> None:
     (tmp_path / "supervisor.json").write_text('{"startup_mode": 1}')
     host = Host()
@@ -95,6 +98,7 @@ def test_modes_start_and_stop_their_nodes(tmp_path: Path) -> None:
         gw.close()
 
 
+@pytest.mark.slow
 def test_a_canceled_switch_puts_the_nodes_back(tmp_path: Path) -> None:
     host = Host()
     port = free_port()

@@ -12,6 +12,7 @@ from typing import Any
 import msgspec
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from backends.sim import SimBackend
 from gateway.client import connect
@@ -27,6 +28,7 @@ def se3(tf: dict[str, Any]) -> pin.SE3:
     return pin.SE3(q.toRotationMatrix(), np.array([t["x"], t["y"], t["z"]]))
 
 
+@pytest.mark.slow
 def test_tf_tf_static_and_the_robot_description(tmp_path: Path) -> None:
     ep = locator(free_port())
     backend = SimBackend(speed=1.0)
@@ -89,6 +91,7 @@ def test_tf_tf_static_and_the_robot_description(tmp_path: Path) -> None:
     assert np.allclose(ft.rotation, want, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_sim_viewer_without_a_display_says_so() -> None:
     """`rgw sim --viewer` with no display: a clear message, before anything starts."""
     import os

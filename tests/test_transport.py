@@ -239,6 +239,7 @@ def test_cancel_all(action_pair: tuple[ActionServer, ActionClient]) -> None:
     assert {g.result(timeout=10).status for g in goals} == {S.STATUS_CANCELED}
 
 
+@pytest.mark.slow
 def test_goal_longer_than_ten_seconds(action_pair: tuple[ActionServer, ActionClient]) -> None:
     """220 steps of 50 ms: 11 s, past Zenoh's default 10 s query timeout; the client's
     get_result queries (4 s each here) are renewed until the held one is answered."""

@@ -113,6 +113,7 @@ def feed(port: int, stop: threading.Event) -> None:
             i += 1
 
 
+@pytest.mark.slow
 def test_a_foxglove_client_sees_the_robot(gw: int, node_modules: Path) -> None:
     port = gw
     stop = threading.Event()

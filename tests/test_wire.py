@@ -7,11 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from schemas import CONTRACT_VERSION
 
 from .conftest import ROOT, GatewayProcess, free_port
 
 
+@pytest.mark.slow
 def test_plain_zenoh_json_client(tmp_path: Path) -> None:
     # Publications (feedback, status, events) come in the gateway's output encoding: a
     # client that reads JSON only asks for a gateway that publishes JSON.
@@ -72,6 +75,7 @@ def test_plain_zenoh_json_client(tmp_path: Path) -> None:
     assert "[-1, 1] m/s" in ev[0]["message"]
 
 
+@pytest.mark.slow
 def test_startup_mode_survives_a_restart(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from gateway.client import connect
 

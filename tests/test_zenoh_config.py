@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import psutil
+import pytest
 import zenoh
 
 from gateway.transport.config import listen_endpoints, make_config
@@ -75,6 +76,7 @@ def _client(endpoint: str, ca: Path | None = None) -> zenoh.Config:
     return c
 
 
+@pytest.mark.slow
 def test_a_tls_only_file_gives_a_tls_only_gateway(tmp_path: Path) -> None:
     certs = make_certs(tmp_path / "certs")
     port = free_port()
@@ -106,6 +108,7 @@ def test_a_tls_only_file_gives_a_tls_only_gateway(tmp_path: Path) -> None:
     assert "Traceback" not in out, out
 
 
+@pytest.mark.slow
 def test_a_flag_wins_over_the_file(tmp_path: Path) -> None:
     file_port, flag_port = free_port(), free_port()
     cfg = tmp_path / "gateway.json5"
@@ -119,6 +122,7 @@ def test_a_flag_wins_over_the_file(tmp_path: Path) -> None:
         _stop(p)
 
 
+@pytest.mark.slow
 def test_make_config_precedence(tmp_path: Path) -> None:
     cfg = tmp_path / "z.json5"
     cfg.write_text(
