@@ -28,19 +28,18 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
+from gateway.robot import description
+
 from .distance_field import F64, DistanceField
 from .map_store import FREE, GridMap
 from .occupancy_grid import OccupancyGrid
 from .scan import Scan
 from .se2 import Pose2, transform
 
-#: the base's outline, half length and half width (m): the box of the chassis
-BASE_HALF: Final = (0.30, 0.25)
-#: the arms and hands at home, above the base (MuJoCo's bounding boxes of their geoms in
-#: the base's frame): x from, x to, half width (m). They stick out beyond the chassis
-#: (the hands 0.24 m ahead of it, the elbows 0.15 m to each side), so the robot's outline
-#: is the union of both boxes: a base outline alone let a hand hit the doorway's frame.
-ARMS_BOX: Final = (-0.10, 0.54, 0.40)
+#: the base's outline (its box) and the arms' at home: the robot's description's
+#: (gateway/robot/description.py), named here for the footprint's readers
+BASE_HALF: Final = description.BASE_HALF
+ARMS_BOX: Final = description.ARMS_BOX
 
 
 @dataclass(frozen=True)
@@ -48,9 +47,8 @@ class CostmapParams:
     """Nav2's names where one exists (docs/navigation.md)."""
 
     #: the lethal radius around an obstacle, for the base's centre (m): the robot's half
-    #: width (the arms', ARMS_BOX) and a margin (the base turns to the path before it
-    #: drives); in the 1 m doorway the centre then keeps within 0.07 m of its middle
-    robot_radius: float = 0.43
+    #: width (the arms', ARMS_BOX) and a margin (description.ROBOT_RADIUS)
+    robot_radius: float = description.ROBOT_RADIUS
     inflation_radius: float = 0.8
     cost_scaling_factor: float = 5.0
     #: lidar returns beyond this mark nothing; their beams clear up to it (m)

@@ -40,11 +40,13 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
+from gateway.robot.description import BASE_HALF
+
 from .se2 import Pose2, compose, wrap
 
-#: the base's footprint, half length and half width (m), and its corners' radius
-HALF_LENGTH: Final = 0.3
-HALF_WIDTH: Final = 0.25
+#: the base's footprint, half length and half width (m; the robot's description), and
+#: its corners' radius
+HALF_LENGTH, HALF_WIDTH = BASE_HALF
 CORNER_RADIUS: Final = math.hypot(HALF_LENGTH, HALF_WIDTH)
 #: the base's own deceleration limit (backends/sim/chassis.py LINEAR_ACCEL)
 BASE_DECEL: Final = 0.8

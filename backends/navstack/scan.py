@@ -1,26 +1,25 @@
 """Laser scans as points in the base frame.
 
-The two lidars sit on the base (docs/frames.md): ``laser_forward_link`` at (0.31, 0)
-looking forward and ``laser_back_link`` at (-0.31, 0) turned by pi. A beam i of a
+The two lidars sit on the base (docs/frames.md; their mounts are the robot's
+description's, ``gateway.robot.description.LIDARS``): ``laser_forward_link`` on the
+front face looking forward and ``laser_back_link`` on the back face turned by pi. A beam i of a
 sensor_msgs/LaserScan has the angle ``angle_min + i * angle_increment`` in the sensor
 frame; ranges outside [range_min, range_max) or not finite are no return (REP 117).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
 from numpy.typing import NDArray
 
+from gateway.robot.description import LIDARS
+
 from .se2 import Pose2, transform
 
-MOUNTS: Final[dict[str, Pose2]] = {
-    "laser_forward_link": (0.31, 0.0, 0.0),
-    "laser_back_link": (-0.31, 0.0, math.pi),
-}
+MOUNTS: Final[dict[str, Pose2]] = dict(LIDARS)
 
 
 @dataclass(frozen=True)

@@ -18,14 +18,13 @@ from typing import Final
 import mujoco
 import numpy as np
 
+from gateway.robot.description import BASE_HALF
 from schemas import CommandError
 from schemas._base import quote
 
 from . import world
 
-#: the base's footprint half sizes (its box, gateway/robot/mjcf.py) and the clearance
-#: a placement keeps from it
-BASE_HALF: Final = (0.3, 0.25)
+#: the clearance a placement keeps from the base's footprint (its box, BASE_HALF)
 ROBOT_CLEARANCE: Final = 0.05
 APPLY_TIMEOUT_S: Final = 2.0
 

@@ -40,7 +40,7 @@ from .state import State, snapshot
 from .thermal import ThermalModel
 from .tracker import Tracker
 
-N: Final = 20
+N: Final = len(JOINT_NAMES)  # the document's joints, in its order
 INIT_S: Final = 0.05  # motors reach OP this long after start
 THERMAL_EVERY: Final = 10  # cycles between thermal model updates
 

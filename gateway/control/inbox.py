@@ -7,6 +7,8 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING, Any, Final
 
+from schemas import JOINT_NAMES
+
 from . import commands as cmd
 from .modes import RunMode, Status
 from .motions import Stream
@@ -14,7 +16,7 @@ from .motions import Stream
 if TYPE_CHECKING:
     from .controller import Controller
 
-N: Final = 20
+N: Final = len(JOINT_NAMES)  # the document's joints, in its order
 EE_IK_STEPS: Final = 5  # damped least-squares steps per end-effector frame
 
 

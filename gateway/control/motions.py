@@ -46,8 +46,8 @@ class Reference:
     """The controller's joint reference, written by the active motion each cycle."""
 
     q: np.ndarray
-    qd: np.ndarray = field(default_factory=lambda: np.zeros(20))
-    qdd: np.ndarray = field(default_factory=lambda: np.zeros(20))
+    qd: np.ndarray = field(default_factory=lambda: np.zeros(len(JOINT_NAMES)))
+    qdd: np.ndarray = field(default_factory=lambda: np.zeros(len(JOINT_NAMES)))
 
 
 class Motion:
@@ -249,7 +249,7 @@ class LineMove(_PathMotion):
                 )
         n = self.PATH_SAMPLES
         q = q0.copy()
-        out = np.empty((n + 1, 20))
+        out = np.empty((n + 1, len(JOINT_NAMES)))
         out[0] = q0
         for k in range(1, n + 1):
             s = k / n

@@ -7,12 +7,14 @@ from typing import TYPE_CHECKING, Final
 
 import numpy as np
 
+from schemas import JOINT_NAMES
+
 from .modes import RunMode, Status
 
 if TYPE_CHECKING:
     from .controller import Controller
 
-N: Final = 20
+N: Final = len(JOINT_NAMES)  # the document's joints, in its order
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""The robot, described once: kinematics, inertia and limits of the 20 joints.
+"""The robot, described once: kinematics, inertia and limits of the 20 joints, the base's
+box and frames, and the outline it keeps clear.
 
 This describes the robot, not a simulation of it: the controller core, the MuJoCo
 backend and any other backend read it. Both models come from here: :func:`mjcf` (in
@@ -90,7 +91,47 @@ def _rod(mass: float, length: float, radius: float) -> tuple[float, float, float
 
 
 Y, X, Z = (0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+#: how many joints the arms, torso and neck have (the document's, in its order)
+N_JOINTS: Final = len(JOINT_NAMES)
+
+# --- the base: its box, the frames on it, and the outline navigation keeps clear --------
+# What the MJCF writes (gateway.robot.mjcf), the costmap's footprint, the relative motions'
+# guard (ctrl_pose, docking) and the sim's obstacle check read from here.
+
 BASE_HEIGHT: Final = 0.35  # m, top of the base above the floor
+#: the chassis box, half length and half width (m), centred on ``base_footprint``
+BASE_HALF: Final = (0.30, 0.25)
+BASE_HALF_HEIGHT: Final = 0.15  # m; the box spans BASE_HEIGHT - 2 * this to BASE_HEIGHT
+BASE_MASS: Final = 40.0  # kg, at the box's centre
+BASE_INERTIA: Final = (1.5, 1.8, 2.2)  # kg m^2, principal, about the box's centre
+#: the arms and hands at home, above the base (MuJoCo's bounding boxes of their geoms in
+#: the base's frame): x from, x to, half width (m). They stick out beyond the chassis
+#: (the hands 0.24 m ahead of it, the elbows 0.15 m to each side), so the robot's outline
+#: is the union of both boxes: a base outline alone let a hand hit the doorway's frame.
+ARMS_BOX: Final = (-0.10, 0.54, 0.40)
+#: the lethal radius around an obstacle for the base's centre (m): the robot's half width
+#: (the arms', ARMS_BOX) and a margin (the base turns to the path before it drives); in
+#: the 1 m doorway the centre then keeps within 0.07 m of its middle
+ROBOT_RADIUS: Final = 0.43
+#: frames on the base (sites of the MJCF, frames of the URDF and tf): name -> (x, y, z)
+#: in ``base_footprint`` (m) and yaw (rad). The lidars look out front and back from the
+#: box's faces; the charging contacts on the back, at the dock's contacts' height (the
+#: robot backs onto the dock, its hands reach ahead of the base).
+BASE_FRAMES: Final[dict[str, tuple[tuple[float, float, float], float]]] = {
+    "base_footprint": ((0.0, 0.0, 0.0), 0.0),
+    "imu_chassis_link": ((0.0, 0.0, 0.2), 0.0),
+    "laser_forward_link": ((0.31, 0.0, 0.3), 0.0),
+    "laser_back_link": ((-0.31, 0.0, 0.3), math.pi),
+    "base_charging_contacts": ((-0.31, 0.0, 0.1), 0.0),
+}
+#: the lidars' frames (name -> x, y, yaw in ``base_footprint``): what a scan is seen from
+LIDARS: Final = {
+    name: (pos[0], pos[1], yaw)
+    for name, (pos, yaw) in BASE_FRAMES.items()
+    if name in ("laser_forward_link", "laser_back_link")
+}
+
+# --- the 20 joints ----------------------------------------------------------------------
 SHANK: Final = 0.35
 THIGH: Final = 0.35
 PELVIS: Final = 0.08

@@ -11,7 +11,18 @@ from schemas import JOINT_NAMES
 
 from . import parts
 from .cameras import RIG, camera_mjcf
-from .description import BY_JOINT, LINKS, DescriptionError, Link
+from .description import (
+    BASE_FRAMES,
+    BASE_HALF,
+    BASE_HALF_HEIGHT,
+    BASE_HEIGHT,
+    BASE_INERTIA,
+    BASE_MASS,
+    BY_JOINT,
+    LINKS,
+    DescriptionError,
+    Link,
+)
 from .parts import Tool
 
 
@@ -65,21 +76,24 @@ def robot_xml(
     for cam in RIG:  # the cameras (gateway.robot.cameras) and their frames, on their bodies
         xml = camera_mjcf(cam, camera=not rigid)  # Pinocchio's model: the frames only
         extras[cam.parent] = f"{extras.get(cam.parent, '')}\n{pad}  {xml}"
+    box_z = BASE_HEIGHT - BASE_HALF_HEIGHT
+    hx, hy = BASE_HALF
     out = [
         f'{pad}<body name="base" pos="0 0 0">',
         *([f'{pad}  <freejoint name="base"/>'] if floating else []),
-        f'{pad}  <inertial pos="0 0 0.2" mass="40" diaginertia="1.5 1.8 2.2"/>',
-        f'{pad}  <geom class="robot" type="box" pos="0 0 0.2" size="0.3 0.25 0.15"/>',
-        f'{pad}  <site name="base_footprint" pos="0 0 0" size="0.01"/>',
-        f'{pad}  <site name="imu_chassis_link" pos="0 0 0.2" size="0.01"/>',
-        f'{pad}  <site name="laser_forward_link" pos="0.31 0 0.3" size="0.01"/>',
-        f'{pad}  <site name="laser_back_link" pos="-0.31 0 0.3" euler="0 0 3.14159265" '
-        'size="0.01"/>',
+        f'{pad}  <inertial pos="0 0 {box_z:g}" mass="{BASE_MASS:g}" '
+        f'diaginertia="{_v(BASE_INERTIA)}"/>',
+        f'{pad}  <geom class="robot" type="box" pos="0 0 {box_z:g}" '
+        f'size="{hx:g} {hy:g} {BASE_HALF_HEIGHT:g}"/>',
     ]
+    for name, (pos, yaw) in BASE_FRAMES.items():
+        if name == "base_charging_contacts":
+            continue  # the floating base's alone (the sim's charging check), below
+        turn = f' euler="0 0 {yaw:.8f}"' if yaw else ""
+        out.append(f'{pad}  <site name="{name}" pos="{_v(pos)}"{turn} size="0.01"/>')
     if floating:
-        # the charging contacts on the back, at the dock's contacts' height (the sim's
-        # charging check): the robot backs onto the dock, its hands reach ahead of the base
-        out.append(f'{pad}  <site name="base_charging_contacts" pos="-0.31 0 0.1" size="0.02"/>')
+        pos, _ = BASE_FRAMES["base_charging_contacts"]
+        out.append(f'{pad}  <site name="base_charging_contacts" pos="{_v(pos)}" size="0.02"/>')
         out.append(parts.base_modules())
     if "base" in extras:
         out.append(extras["base"])
