@@ -169,6 +169,13 @@ class Backend(Provider):
         given the gateway's state directory."""
         return []
 
+    def initial_startup_mode(self) -> int | None:
+        """The start-up mode a state directory without one begins with (a system mode of
+        the document), asked after :meth:`companions`; None: the supervisor's default
+        (STANDBY). The supervisor owns the start-up mode and its file; a backend says
+        what it wants here and never writes the file."""
+        return None
+
 
 class NullBackend(Backend):
     """No robot: every robot endpoint answers that it is unavailable, with its name.

@@ -91,7 +91,9 @@ class Gateway:
             nodes = next((p for p in companions if isinstance(p, NodeHost)), None)
             providers = [
                 Supervisor(
-                    state_file=state_dir / "supervisor.json" if state_dir else None, nodes=nodes
+                    state_file=state_dir / "supervisor.json" if state_dir else None,
+                    nodes=nodes,
+                    initial_startup=backend.initial_startup_mode(),
                 )
             ]
         self.providers: list[Provider] = [*providers, *companions, backend]

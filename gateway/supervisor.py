@@ -109,14 +109,21 @@ class Supervisor(Provider):
         step_s: float = 0.2,
         period_s: float = 1.0,
         nodes: NodeHost | None = None,
+        initial_startup: int | None = None,
     ) -> None:
         if step_s < 0 or period_s <= 0:
             raise ValueError("step_s must be >= 0 and period_s > 0")
+        if initial_startup is not None and initial_startup not in SYSTEM_MODES:
+            raise ValueError(f"initial_startup must be a system mode, got {initial_startup}")
         self.state_file = state_file
         self.step_s = step_s
         self.period_s = period_s
         self.nodes = nodes
         self.startup = self._load_startup()
+        fresh = self.state_file is not None and not self.state_file.exists()
+        if initial_startup is not None and fresh:  # a new state directory: the backend asks
+            self.startup = initial_startup
+            self._save()
         self.current = self.startup
         self._switch = threading.Lock()
         self._stop = threading.Event()

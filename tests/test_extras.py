@@ -105,3 +105,20 @@ def test_an_import_of_a_missing_extra_that_slips_past_is_the_same_line() -> None
     )
     assert missing_extra(ModuleNotFoundError("x", name="yourlib")) is None
     assert missing_extra(ValueError("mujoco")) is None
+
+
+def test_the_test_extra_installs_every_extra() -> None:
+    """``pip install -e ".[test]"`` (README, .ci/run) must bring what every test needs:
+    each extra the CLI names, and ``[all]`` the same."""
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    extras = project["optional-dependencies"]
+    for name in ("test", "all"):
+        (self_ref,) = [r for r in extras[name] if r.startswith("robot-gateway[")]
+        named = set(self_ref.removeprefix("robot-gateway[").removesuffix("]").split(","))
+        assert named == set(EXTRAS), (name, named)
+    assert set(EXTRAS) <= set(extras)
+    base = " ".join(project["dependencies"]).lower()
+    for heavy in ("mujoco", "pin>", "gtsam", "scipy", "foxglove", "mcap", "ros-kilted"):
+        assert heavy not in base, heavy

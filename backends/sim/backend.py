@@ -78,6 +78,7 @@ class SimBackend(RobotCore):
         self.tools = parse_end_effector(end_effector)
         self.scene = scene
         self.navigation = navigation
+        self._first_start = False  # companions() seeded a new state directory
         self.map_dir = map_dir
         xml = mjcf(world=world.scene(scene), timestep=timestep, floating=True, tools=self.tools)
         home = np.array([HOME[n] for n in JOINT_NAMES])
@@ -149,12 +150,15 @@ class SimBackend(RobotCore):
             store = MapStore(map_dir)
             if not store.exists("room"):
                 store.save("room", reference_map(scene_model("room")))
-            sup = state_dir / "supervisor.json"
-            if not sup.exists():
-                atomic_write(sup, json.dumps({"startup_mode": AUTONOMOUS}).encode())
+            self._first_start = True  # the supervisor starts it AUTONOMOUS (ruling 15)
             atomic_write(marker, json.dumps({"map": "room"}).encode())
             log.info("first start: seeded %s with the reference map 'room'", map_dir)
         return providers(map_dir, marker, base=self)
+
+    def initial_startup_mode(self) -> int | None:
+        """AUTONOMOUS on the first start, when the reference map is seeded (ruling 15):
+        a new user has a localized robot at once. The supervisor writes it."""
+        return AUTONOMOUS if self._first_start else None
 
     # --- the periphery in the core's loop ---------------------------------------------
 
