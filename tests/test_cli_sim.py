@@ -218,3 +218,18 @@ def test_sim_keys_are_listed_and_callable(sim: tuple[str, ...]) -> None:
     assert "nothing was sent" in bad.stderr  # checked as any service request is
     none = rgw("call", "_sim/teleport", "{}", *sim)
     assert none.returncode == exitcodes.USAGE and "rgw list --sim" in none.stderr
+
+
+def test_info_says_which_topics_are_best_effort_in_ros(sim: tuple[str, ...]) -> None:
+    """A ROS subscriber with the default reliable QoS gets nothing from the IMU and the
+    lidars: `rgw info` says so (issue 22.6)."""
+    one = rgw("info", "/laser_scan/front", "--json", *sim)
+    assert one.returncode == exitcodes.OK, one.stderr
+    assert json.loads(one.stdout)["ros_qos"].startswith("best effort")
+    state = json.loads(rgw("info", "/feedback/joint", "--json", *sim).stdout)
+    assert state["ros_qos"].startswith("reliable")
+    out = rgw("info", *sim)
+    assert out.returncode == exitcodes.OK, out.stderr
+    line = next(x for x in out.stdout.splitlines() if "best effort" in x)
+    assert "/imu/chassis/refined" in line and "/laser_scan/rear" in line
+    assert "/feedback/joint_sim" not in line
