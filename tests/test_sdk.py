@@ -74,6 +74,9 @@ PAIRS = [
 ]
 #: Methods that never wait, sync in both faces.
 LOCAL = {"resolve", "available", "done", "try_recv", "latest", "stream", "close"}
+#: AsyncRobot's methods that return at once something both awaitable and an async
+#: context manager (``async with robot.subscribe(name) as s`` and ``await`` alike).
+DECLARING = {"subscribe", "events"}
 
 
 def _public(cls: type) -> dict[str, Any]:
@@ -101,7 +104,7 @@ def test_sync_and_async_faces_have_the_same_methods(sync: type, aio: type) -> No
         )
         if name in LOCAL and sync is not Robot:
             continue
-        if name in ("resolve", "available"):
+        if name in ("resolve", "available") or (name in DECLARING and sync is Robot):
             assert not inspect.iscoroutinefunction(afn), name
         elif name == "stream" and sync is Robot:
             assert inspect.isasyncgenfunction(afn), name

@@ -31,6 +31,16 @@ from .robot import Robot, connect
 from .state import RobotState
 from .subscription import AsyncSubscription
 
+#: What the async parts' properties read (subscribed by connect_async).
+FEEDS = (
+    "/feedback/robot_server_state",
+    "/feedback/odom",
+    "/feedback/hand/left",
+    "/feedback/hand/right",
+    "/feedback/gripper/left",
+    "/feedback/gripper/right",
+)
+
 
 class AsyncRobot:
     """A connection to one gateway, for asyncio (see :func:`connect_async`)."""
@@ -65,9 +75,7 @@ class AsyncRobot:
     def state(self) -> RobotState:
         """As :attr:`Robot.state`; never blocks the loop (StaleState until the first
         state arrived: connect_async waits for it where the gateway serves it)."""
-        feed = self.sync._feeds.get("/feedback/robot_server_state")
-        msg = self.sync._feeds.latest("/feedback/robot_server_state", self.max_state_age, 0.0)
-        return RobotState.of(msg, feed.received_at)
+        return self.sync._state(0.0)
 
     async def stop(self, timeout: float = 10.0) -> Any:
         return await asyncio.to_thread(self.sync.stop, timeout)
@@ -90,11 +98,12 @@ class AsyncRobot:
     def available(self, name: str) -> bool:
         return self.sync.available(name)
 
-    async def subscribe(
+    def subscribe(
         self, name: str, callback: Callable[[Any], None] | None = None, keep: int = 100
     ) -> AsyncSubscription:
-        """Messages of a topic (see :class:`AsyncSubscription`); ``callback`` runs on
-        Zenoh's thread for each message."""
+        """Messages of a topic (see :class:`AsyncSubscription`): ``async with
+        robot.subscribe(name) as s``, or ``s = await robot.subscribe(name)`` (declaring
+        a subscriber is local and does not wait); ``callback`` runs on Zenoh's thread."""
         s = AsyncSubscription(keep)
 
         def on(msg: Any) -> None:
@@ -108,16 +117,17 @@ class AsyncRobot:
     async def next(
         self, name: str, timeout: float = 5.0, where: Callable[[Any], bool] | None = None
     ) -> Any:
-        async with await self.subscribe(name, keep=10) as s:
+        async with self.subscribe(name, keep=10) as s:
             return await s.wait(timeout, where)
 
     async def stream(self, name: str, keep: int = 100) -> AsyncIterator[Any]:
         """Messages of a topic as they arrive (the oldest are dropped if not consumed)."""
-        async with await self.subscribe(name, keep=keep) as s:
+        async with self.subscribe(name, keep=keep) as s:
             async for msg in s:
                 yield msg
 
-    async def events(self, callback: Callable[[Event], None] | None = None) -> AsyncSubscription:
+    def events(self, callback: Callable[[Event], None] | None = None) -> AsyncSubscription:
+        """Records of ``_gateway/events``, as :meth:`subscribe` (``async with`` or await)."""
         s = AsyncSubscription()
 
         def on(msg: Any) -> None:
@@ -165,6 +175,11 @@ class _Connecting:
 
     async def _open(self) -> AsyncRobot:
         robot = AsyncRobot(await asyncio.to_thread(lambda: connect(**self._kw)))
+        # The parts' properties read what has arrived and never wait on the loop, so
+        # what they read is subscribed now, where the gateway serves it.
+        for name in FEEDS:
+            if robot.available(name):
+                robot.sync._feeds.get(name)
         if robot.available("/feedback/robot_server_state"):
             feed = robot.sync._feeds.get("/feedback/robot_server_state")
             with contextlib.suppress(TimeoutError):  # so that robot.state answers at once

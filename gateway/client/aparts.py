@@ -4,6 +4,13 @@ Each method has the same name and parameters as its sync twin; what does I/O is 
 coroutine, and the handles are awaitable (awaiting one is awaiting its result).
 Cancelling the task that awaits a motion cancels the motion on the robot; for a
 :class:`AsyncReach` (a topic command) it holds the joints where they are.
+
+``motion = await part.move_joint(q)`` returns once the gateway accepted the goal (the
+handle, status ACCEPTED or EXECUTING); ``await motion`` (or ``await motion.result()``)
+is its result, so ``await (await part.move_joint(q))`` moves and waits. The properties
+(``q``, ``pose``, ``state``, ``odom``) never block the event loop: they read what has
+arrived (StaleState when nothing has yet, EndpointUnavailable at once for a part the
+gateway does not serve); ``connect_async`` subscribes to them as it connects.
 """
 
 from __future__ import annotations
@@ -12,6 +19,8 @@ import asyncio
 import time
 from collections.abc import Generator, Mapping
 from typing import Any, Literal
+
+import numpy as np
 
 from schemas import MoveRobot_Result
 
@@ -153,9 +162,12 @@ class AsyncGroup:
 
     @property
     def q(self) -> Array:
-        return self.sync.q
+        """The group's joints now (rad), from what has arrived (never waits)."""
+        return self.sync.robot._state(0.0).joints(self.group)
 
     async def move_joint(self, q: ArrayLike, timeout: float = 10.0) -> AsyncMotion:
+        """Send the motion; returns its handle once accepted: ``await`` it for the
+        result."""
         return AsyncMotion(await asyncio.to_thread(self.sync.move_joint, q, timeout))
 
     def stream(self, timeout: float = 10.0) -> AsyncStream:
@@ -167,7 +179,12 @@ class AsyncArm(AsyncGroup):
 
     @property
     def pose(self) -> Array:
-        return self.sync.pose
+        st = self.sync.robot._state(0.0)
+        if self.group == "Primary":
+            return st.left_pose.copy()
+        if self.group == "Secondary":
+            return st.right_pose.copy()
+        return np.concatenate([st.left_pose, st.right_pose])
 
     async def move_line(self, pose: ArrayLike, timeout: float = 10.0) -> AsyncMotion:
         return AsyncMotion(await asyncio.to_thread(self.sync.move_line, pose, timeout))
@@ -183,7 +200,7 @@ class AsyncTorso(AsyncGroup):
 
     @property
     def pose(self) -> Array:
-        return self.sync.pose
+        return self.sync.robot._state(0.0).torso_pose.copy()
 
     async def move_line(self, pose: ArrayLike, timeout: float = 10.0) -> AsyncMotion:
         return AsyncMotion(await asyncio.to_thread(self.sync.move_line, pose, timeout))
@@ -198,7 +215,7 @@ class AsyncJoints:
 
     @property
     def q(self) -> Array:
-        return self.sync.q
+        return self.sync.robot._state(0.0).q[self.sync._idx]
 
     async def move_joint(self, q: ArrayLike, tol: float = 0.005) -> AsyncReach:
         return AsyncReach(self.sync.move_joint(q, tol))
@@ -210,7 +227,9 @@ class AsyncHand:
 
     @property
     def state(self) -> Any:
-        return self.sync.state
+        """The newest feedback that has arrived (never waits)."""
+        robot = self.sync.robot
+        return robot._feeds.latest(self.sync.feedback, robot.max_state_age, 0.0)
 
     async def set(
         self,
@@ -233,7 +252,9 @@ class AsyncGripper:
 
     @property
     def state(self) -> Any:
-        return self.sync.state
+        """The newest feedback that has arrived (never waits)."""
+        robot = self.sync.robot
+        return robot._feeds.latest(self.sync.feedback, robot.max_state_age, 0.0)
 
     async def set(self, percent: float, tol: float = 2.0) -> AsyncReach:
         return AsyncReach(self.sync.set(percent, tol))
@@ -270,4 +291,6 @@ class AsyncBase:
 
     @property
     def odom(self) -> Any:
-        return self.sync.odom
+        """The newest /feedback/odom that has arrived (never waits)."""
+        robot = self.sync.robot
+        return robot._feeds.latest("/feedback/odom", robot.max_state_age, 0.0)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import enum
 import logging
+import re
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -82,9 +83,17 @@ def open_node(
             if time.monotonic() >= deadline:
                 raise GatewayNotFound(
                     "not_found",
-                    f"cannot reach {where} ({e}); is `rgw sim` (or `rgw serve`) running there?",
+                    f"cannot reach {where} ({_plain(e)}); is `rgw sim` (or `rgw serve`) "
+                    "running there?",
                 ) from None
             time.sleep(0.05)
+
+
+def _plain(e: zenoh.ZError) -> str:
+    """Zenoh's message without the Rust source location it ends with ("... at
+    /root/.cargo/.../orchestrator.rs:447."), which tells a user nothing."""
+    text = re.sub(r"\s+at \S+\.rs:\d+\.?\s*$", "", str(e)).strip()
+    return re.sub(r"Single\(([^)]*)\)", r"\1", text).rstrip("!. ") or "refused"
 
 
 def query_info(node: Node, timeout: float) -> GatewayInfo:

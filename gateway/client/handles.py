@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from schemas import STATUS_CANCELED, STATUS_NAMES, STATUS_SUCCEEDED, MoveRobot_Result
 
-from ..transport.errors import GatewayError, GoalFailed, Timeout
+from ..transport.errors import GatewayError, GoalFailed, PayloadError, Timeout
 from .goals import Goal
 from .state import Array
 from .subscription import Subscription
@@ -32,10 +32,17 @@ STREAM = "/control/streaming_command"
 ArrayLike = Sequence[float] | npt.NDArray[np.floating[Any]]
 
 
-def floats(values: ArrayLike, n: int, what: str) -> list[float]:
-    out = [float(v) for v in np.asarray(values, dtype=float).ravel()]
+def floats(values: ArrayLike, n: int, what: str, field: str = "target") -> list[float]:
+    """``n`` numbers from a list or array; a PayloadError (the catalog's refusal, a
+    ValueError) names ``field`` and the rule otherwise, before anything is sent."""
+    try:
+        out = [float(v) for v in np.asarray(values, dtype=float).ravel()]
+    except (TypeError, ValueError):
+        raise PayloadError(
+            "wrong_type", f"{field}: {what} takes {n} numbers, got {values!r:.60}", field
+        ) from None
     if len(out) != n:
-        raise ValueError(f"{what} takes {n} values, got {len(out)}")
+        raise PayloadError("bad_length", f"{field}: {what} takes {n} values, got {len(out)}", field)
     return out
 
 

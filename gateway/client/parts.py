@@ -65,9 +65,20 @@ class Feeds:
 
     def latest(self, name: str, max_age: float, first: float = 2.0) -> Any:
         """The newest message of ``name``; StaleState if it is older than ``max_age`` s
-        (or none came within ``first`` s of the first read)."""
+        (or none came within ``first`` s of the first read); EndpointUnavailable at once
+        if the gateway does not serve it (a part this robot lacks)."""
+        if not self._robot.available(name):
+            raise EndpointUnavailable(
+                "unavailable",
+                f"{name} is not served by this gateway (its _gateway/info says so; "
+                "`rgw info` lists what is)",
+            )
         s = self.get(name)
         if s.count == 0:
+            if first <= 0:
+                raise StaleState(
+                    "stale_state", f"{name}: no message has arrived yet since subscribing"
+                )
             try:
                 s.wait(first)
             except Timeout:
@@ -163,7 +174,7 @@ class Joints:
         return self.robot.state.q[self._idx]
 
     def move_joint(self, q: ArrayLike, tol: float = 0.005) -> Reach:
-        target = floats(q, len(self.joints), "move_joint")
+        target = floats(q, len(self.joints), "move_joint", "position")
         feed = self.robot._feeds.get("/feedback/joint")
 
         def read(m: Any) -> Array:
@@ -228,7 +239,7 @@ class Hand(_Tool):
             names = [canonical_hand_joint(n) or n for n in values]
             vals = [float(v) for v in values.values()]
         else:
-            names, vals = list(HAND_JOINTS), floats(values, 6, "set")
+            names, vals = list(HAND_JOINTS), floats(values, 6, "set", "value")
         self._check()
         target = np.array(vals) if mode == "position" else None
         reach = self._reach(names, target, tol, HAND_MODES[mode])

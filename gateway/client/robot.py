@@ -10,6 +10,7 @@ The typed parts (``robot.left_arm`` ...) are built on these (:mod:`.parts`).
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 import uuid
@@ -22,6 +23,8 @@ from schemas import (
     ACTIONS,
     BY_NAME,
     SERVICES,
+    SYSTEM_MODES,
+    ChangeSystemMode_Goal,
     Endpoint,
     Event,
     GatewayInfo,
@@ -41,6 +44,38 @@ from .state import RobotState
 from .subscription import Subscription
 
 T = TypeVar("T")
+
+#: Every Robot not closed yet, closed at interpreter exit (see _close_at_exit). Held
+#: strongly: a dropped Robot's session goes on (its callbacks' threads hold it) until closed.
+_OPEN: set[Robot] = set()
+
+
+def _close_at_exit() -> None:
+    """Close what a script left open, so that it exits: Zenoh runs each subscriber's
+    callbacks on a thread of its own that is not a daemon, and the interpreter joins
+    those before ``atexit`` runs, so a session nobody closed kept the process alive for
+    ever. ``threading._register_atexit`` runs before that join (concurrent.futures ends
+    its workers the same way)."""
+    for robot in list(_OPEN):
+        with contextlib.suppress(Exception):  # exiting: one failed close must not stop the rest
+            robot.close()
+
+
+threading._register_atexit(_close_at_exit)  # type: ignore[attr-defined]
+
+
+def _system_mode(value: Any) -> Any:
+    """``target_mode`` as the CLI takes it too: a SystemMode, or its number (``3``) or
+    name (``"MAPPING"``), which mean ``{"mode": 3}``; anything else is left for the
+    catalog's check to refuse by name."""
+    if isinstance(value, bool) or not isinstance(value, (int, str)):
+        return value
+    if isinstance(value, str):
+        by_name = {name: n for n, name in SYSTEM_MODES.items()}
+        if value.strip().upper() not in by_name:
+            return value
+        value = by_name[value.strip().upper()]
+    return {"mode": value}
 
 
 class Robot:
@@ -83,6 +118,7 @@ class Robot:
         self.left_hand, self.right_hand = Hand(self, "left"), Hand(self, "right")
         self.left_gripper, self.right_gripper = Gripper(self, "left"), Gripper(self, "right")
         self.base = Base(self)
+        _OPEN.add(self)
 
     @property
     def info(self) -> GatewayInfo:
@@ -98,8 +134,13 @@ class Robot:
     def state(self) -> RobotState:
         """The controller's newest state as numpy arrays; StaleState if it is older than
         ``max_state_age`` (the client does not act on old state)."""
+        return self._state()
+
+    def _state(self, first: float = 2.0) -> RobotState:
+        """``state``, waiting up to ``first`` s for the first message (0: what is cached,
+        for the async face, which never blocks its loop)."""
         s = self._feeds.get("/feedback/robot_server_state")
-        msg = self._feeds.latest("/feedback/robot_server_state", self.max_state_age)
+        msg = self._feeds.latest("/feedback/robot_server_state", self.max_state_age, first)
         return RobotState.of(msg, s.received_at)
 
     def stop(self, timeout: float = 10.0) -> Any:
@@ -119,7 +160,9 @@ class Robot:
         self.close()
 
     def close(self) -> None:
-        """Close the session; a goal still awaited raises GatewayLost ("closed")."""
+        """Close the session; a goal still awaited raises GatewayLost ("closed"). A script
+        that never calls it (no ``with``) is closed at interpreter exit."""
+        _OPEN.discard(self)
         self.connection.close()
         self._end(GatewayLost("closed", "the client was closed while waiting"))
         self.node.close()
@@ -145,6 +188,8 @@ class Robot:
         """``msg`` as ``type_``, checked; a PayloadError (a ValueError) names the field."""
         if isinstance(msg, type_):
             return msg
+        if type_ is ChangeSystemMode_Goal and isinstance(msg, dict):
+            msg = {**msg, "target_mode": _system_mode(msg.get("target_mode"))}
         try:
             return msgspec.convert(msg, type_)
         except msgspec.ValidationError as e:

@@ -19,7 +19,7 @@ import collections
 import contextlib
 import threading
 import time
-from collections.abc import AsyncIterator, Callable, Iterator
+from collections.abc import AsyncIterator, Callable, Generator, Iterator
 from typing import Any
 
 from ..transport.errors import GatewayError, Timeout
@@ -199,6 +199,14 @@ class AsyncSubscription:
                 if e.code == "closed":
                     return
                 raise
+
+    def __await__(self) -> Generator[Any, None, AsyncSubscription]:
+        """``await robot.subscribe(name)`` is the subscription itself (it is declared
+        when made), so that code written either way works."""
+        return self._self().__await__()
+
+    async def _self(self) -> AsyncSubscription:
+        return self
 
     async def __aenter__(self) -> AsyncSubscription:
         return self
