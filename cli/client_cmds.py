@@ -12,7 +12,7 @@ import sys
 import threading
 import time
 from collections import deque
-from typing import Any
+from typing import Any, Final
 
 import msgspec
 
@@ -39,7 +39,7 @@ rgw echo _gateway/events        # why commands were refused
 rgw echo /feedback/robot_server_state --timeout 2   # exit 7 if nothing comes in 2 s
 """
 PUB_EXAMPLES = """
-rgw pub /control/joint_position '{name: [NECK1], position: [0.3]}'
+rgw pub /control/joint_position '{name: [NECK1], position: [0.3]}'   # once; exit 4/5 if refused
 rgw pub /control/cmd_vel '{linear: {x: 0.2}}' --rate 10
 rgw pub /control/cmd_vel '{"linear": {"x": 0.2}}' --rate 10 --count 30   # JSON works too
 """
@@ -48,6 +48,11 @@ rgw call /map_manager/get_map_list
 rgw call /control/set_property '{property_type: SpeedRatio, value: 0.5}'
 rgw call /control/set_property '{property_type: SwitchRunMode, value: 2}' --field success
 """
+#: Seconds ``rgw pub`` watches ``_gateway/events`` for the gateway's refusal of what it
+#: published (a topic has no reply: a refusal is an event record, sent at once).
+REFUSAL_WINDOW: Final = 0.5
+
+
 _AT = re.compile(r"(?P<msg>.*?)\s*-\s*at `\$\.?(?P<path>[^`]*)`$")
 
 
@@ -79,6 +84,17 @@ def register(sub: Subparsers) -> None:
     pu.add_argument("message", help="the message, YAML flow syntax or JSON")
     pu.add_argument("--rate", type=float, default=0.0, help="repeat at HZ until Ctrl-C")
     pu.add_argument("--count", type=int, default=0, help="with --rate, stop after N")
+    pu.add_argument(
+        "--once", "-1", action="store_true", help="publish one message and exit (the default)"
+    )
+    pu.add_argument(
+        "--check",
+        type=float,
+        default=REFUSAL_WINDOW,
+        metavar="S",
+        help="seconds to watch _gateway/events for the gateway's refusal after publishing "
+        f"(exit 4 or 5 with its reason; default {REFUSAL_WINDOW:g}, 0: do not wait)",
+    )
     client_options(pu)
     pu.set_defaults(func=cmd_pub)
 
@@ -331,23 +347,42 @@ def cmd_pub(args: argparse.Namespace) -> int:
     msg = check(message(args.message, type_), type_)
     with connect(args) as robot:
         names.check_served(args.name, e, robot.info)
-        robot.publish(args.name, msg)
-        if args.rate <= 0:
-            return OK
-        stop = threading.Event()
-        signal.signal(signal.SIGINT, lambda *_: stop.set())
-        n = 1
-        period = 1.0 / args.rate
-        next_t = time.monotonic() + period
-        while not stop.is_set() and not (args.count and n >= args.count):
-            stop.wait(max(0.0, next_t - time.monotonic()))
-            if stop.is_set():
-                break
+        served = robot.resolve(args.name)[0]
+        refusals: queue.Queue[Event] = queue.Queue()
+
+        def on_event(ev: Event) -> None:
+            if ev.source in (served, e.name) and ev.level == "error":
+                refusals.put(ev)
+
+        # subscribed before the first publish, so that its refusal cannot be missed
+        with robot.events(on_event):
             robot.publish(args.name, msg)
-            n += 1
-            next_t += period
-        print(f"published {n} messages", file=sys.stderr)
-    return OK
+            n = 1
+            if args.rate > 0 and not args.once:
+                stop = threading.Event()
+                signal.signal(signal.SIGINT, lambda *_: stop.set())
+                period = 1.0 / args.rate
+                next_t = time.monotonic() + period
+                while not stop.is_set() and not (args.count and n >= args.count):
+                    stop.wait(max(0.0, next_t - time.monotonic()))
+                    if stop.is_set() or not refusals.empty():
+                        break
+                    robot.publish(args.name, msg)
+                    n += 1
+                    next_t += period
+            try:
+                ev = refusals.get(timeout=args.check)
+            except queue.Empty:
+                if n > 1:
+                    print(f"published {n} messages", file=sys.stderr)
+                return OK
+    field = f" (field {ev.field})" if ev.field else ""
+    sent = "the message" if n == 1 else f"{n} messages"
+    print(
+        f"rgw: {args.name}: the gateway refused {sent}: {ev.message}{field} [{ev.code}]",
+        file=sys.stderr,
+    )
+    return error_code(ev.code)
 
 
 # --- call -----------------------------------------------------------------------------
@@ -392,8 +427,8 @@ def call_sim(args: argparse.Namespace) -> int:
 
 
 def error_code(code: str) -> int:
-    """The exit status of a service's ``reply_err`` code."""
-    if code == "unavailable":
+    """The exit status of a service's ``reply_err`` code (or a refusal's event code)."""
+    if code in ("unavailable", "not_fitted"):
         return UNAVAILABLE
     if code == "error":
         return FAILED

@@ -114,6 +114,16 @@ class SimBackend(RobotCore):
     def available(self, name: str) -> bool:
         if self.cameras is not None and name in self.cameras.provides:
             return self.cameras.running  # a dead renderer publishes nothing
+        # /control/hand/left, /feedback/gripper/right ...: the tool an arm does not carry
+        # is not there (its commands are refused, not_fitted)
+        parts = name.split("/")
+        if (
+            len(parts) == 4
+            and parts[2] in ("hand", "gripper")
+            and parts[3] in ("left", "right")
+            and self.tools[0 if parts[3] == "left" else 1] != parts[2]
+        ):
+            return False
         return super().available(name)
 
     def rates(self) -> dict[str, float]:
