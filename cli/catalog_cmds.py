@@ -248,7 +248,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
             print(json.dumps(all_, indent=2, sort_keys=True))
         return OK
     if not args.type:
-        raise CliError("rgw schema: give an endpoint name, a TYPE, or --all", USAGE)
+        raise CliError("give an endpoint name, a TYPE, or --all", USAGE)
     e, t = resolve_type(args.type)
     if args.proto:
         if e is not None:

@@ -106,12 +106,37 @@ def register(sub: Subparsers) -> None:
     c.set_defaults(func=cmd_call)
 
 
+#: msgspec's names of JSON types, as a person reads them.
+_KINDS: Final = {
+    "object": "a mapping {...}",
+    "array": "a list [...]",
+    "str": "a string",
+    "int": "an integer",
+    "float": "a number",
+    "bool": "true or false",
+    "null": "nothing (null)",
+}
+_EXPECTED = re.compile(r"Expected `(?P<want>[^`]+)`, got `(?P<got>[^`]+)`")
+
+
+def plain_words(text: str) -> str:
+    """msgspec's "Expected `object`, got `int`" as "expected a mapping {...}, got an
+    integer" (its wording names Python-side types a CLI user never wrote)."""
+
+    def kind(name: str) -> str:
+        return " or ".join(_KINDS.get(k.strip(), k.strip()) for k in name.split("|"))
+
+    return _EXPECTED.sub(
+        lambda m: f"expected {kind(m.group('want'))}, got {kind(m.group('got'))}", text
+    )
+
+
 def check(msg: Any, type_: type[msgspec.Struct]) -> Any:
     """``msg`` as ``type_``, or a USAGE CliError naming the field: before any connection."""
     try:
         return msgspec.convert(msg, type_)
     except msgspec.ValidationError as e:
-        text = str(e)
+        text = plain_words(str(e))
         m = _AT.match(text)
         if m is not None:
             path = m.group("path").replace("].", "]").replace(".[", "[")
@@ -335,7 +360,7 @@ def _echo_loop(
         return OK
     finally:
         if dropped[0]:
-            print(f"rgw: {dropped[0]} messages not printed (too fast)", file=sys.stderr)
+            print(f"rgw echo: {dropped[0]} messages not printed (too fast)", file=sys.stderr)
 
 
 # --- pub ------------------------------------------------------------------------------
@@ -379,7 +404,7 @@ def cmd_pub(args: argparse.Namespace) -> int:
     field = f" (field {ev.field})" if ev.field else ""
     sent = "the message" if n == 1 else f"{n} messages"
     print(
-        f"rgw: {args.name}: the gateway refused {sent}: {ev.message}{field} [{ev.code}]",
+        f"rgw pub: {args.name}: the gateway refused {sent}: {ev.message}{field} [{ev.code}]",
         file=sys.stderr,
     )
     return error_code(ev.code)
@@ -435,6 +460,12 @@ def error_code(code: str) -> int:
     return REJECTED
 
 
+def _one_terminal() -> bool:
+    """Whether stdout and stderr are both a terminal, where a person reads both: what
+    the reply printed on stdout is then not said again on stderr."""
+    return sys.stdout.isatty() and sys.stderr.isatty()
+
+
 def cmd_call(args: argparse.Namespace) -> int:
     from gateway.client import ServiceError
 
@@ -451,11 +482,15 @@ def cmd_call(args: argparse.Namespace) -> int:
             res = robot.call(args.name, req, timeout=timeout_of(args))
         except ServiceError as err:
             field = f" (field {err.field})" if err.field else ""
-            print(f"rgw: {args.name} refused: {err.message}{field} [{err.code}]", file=sys.stderr)
             if printer.jsonl:
                 printer.field = None
                 printer.emit({"error": {"code": err.code, "message": err.message,
                                         "field": err.field}})  # fmt: skip
+            if not (printer.jsonl and _one_terminal()):  # said once where a person reads
+                print(
+                    f"rgw call: {args.name} refused: {err.message}{field} [{err.code}]",
+                    file=sys.stderr,
+                )
             return error_code(err.code)
         except TimeoutError:
             raise CliError(
@@ -465,6 +500,8 @@ def cmd_call(args: argparse.Namespace) -> int:
     body = builtins(res)
     if isinstance(body, dict) and body.get("success") is False:
         why = body.get("message") or "no message"
-        print(f"rgw: {args.name}: success: false: {why}", file=sys.stderr)
+        if not (_one_terminal() and (args.field is None or args.field == "message")):
+            # the reply just printed says it on a terminal; a pipe's reader is a program
+            print(f"rgw call: {args.name}: success: false: {why}", file=sys.stderr)
         return FAILED
     return OK

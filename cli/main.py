@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.flush()
         return code
     except CliError as e:
-        print(f"rgw {args.command}: {e.message}", file=sys.stderr)
+        print(said(args.command, e.message), file=sys.stderr)
         return e.code
     except BrokenPipeError:
         # The reader went away (`| head`): stop quietly, without a traceback at exit.
@@ -135,8 +135,15 @@ def main(argv: list[str] | None = None) -> int:
         status = exit_status(e)
         if status is None:
             raise
-        print(f"rgw {args.command}: {getattr(e, 'message', None) or e}", file=sys.stderr)
+        print(said(args.command, str(getattr(e, "message", None) or e)), file=sys.stderr)
         return status
+
+
+def said(command: str, message: str) -> str:
+    """``message`` with the command's prefix, once (a message that already has it, from
+    deeper down, printed "rgw sim: rgw sim: ...")."""
+    prefix = f"rgw {command}: "
+    return message if message.startswith((prefix, "rgw: ")) else prefix + message
 
 
 def exit_status(e: BaseException) -> int | None:

@@ -61,12 +61,14 @@ def register(sub: Subparsers) -> None:
         "publish an MCAP recording again (into namespace 'replay' by default)",
         PLAY_EXAMPLES,
     )
-    p.add_argument("file", metavar="FILE")
+    # optional here so that `--step FILE` and `--topics A B FILE` keep FILE (see
+    # _file_given); a missing one is refused by name
+    p.add_argument("file", metavar="FILE", nargs="?", default=None)
     p.add_argument("--info", action="store_true", help="print what the file holds and exit")
     p.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
     p.add_argument(
         "--step",
-        type=float,
+        type=_step,
         nargs="?",
         const=0.0,
         default=None,
@@ -209,6 +211,31 @@ def _open_node(args: argparse.Namespace, fmt: Any) -> Any:
         )
 
 
+def _step(text: str) -> float | str:
+    """``--step``'s value: seconds, or (not a number) the FILE that followed a bare
+    ``--step``, which argparse would otherwise take for its value."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _file_given(args: argparse.Namespace) -> str:
+    """FILE, wherever argparse put it: ``--step FILE`` gave it to ``--step`` and
+    ``--topics A B FILE`` to ``--topics`` (both take an optional or open-ended list)."""
+    if isinstance(args.step, str):
+        if args.file is not None:
+            raise CliError(f"--step: {args.step!r} is not a number of seconds")
+        args.file, args.step = args.step, 0.0
+    if args.file is None and args.topics:
+        last = args.topics[-1]
+        if last.endswith(".mcap") or Path(last).is_file():
+            args.file, args.topics = last, args.topics[:-1] or None
+    if args.file is None:
+        raise CliError("give the recording to play: rgw play FILE")
+    return str(args.file)
+
+
 def cmd_play(args: argparse.Namespace) -> int:
     require("record")
     from rich.console import Console
@@ -217,7 +244,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     from gateway.record import DEFAULT_NAMESPACE, NotMcap, Player, Refused, file_info
     from gateway.transport.keys import check_namespace
 
-    path = Path(args.file)
+    path = Path(_file_given(args))
     try:
         info = file_info(path)
     except FileNotFoundError:

@@ -25,7 +25,7 @@ from .common import (
     locator,
     plain,
 )
-from .exitcodes import CANNOT_SERVE, FAILED, OK, USAGE, CliError
+from .exitcodes import CANNOT_SERVE, OK, USAGE, CliError
 
 SERVE_EXAMPLES = f"""
 rgw serve                       # the gateway on {DEFAULT_ENDPOINT}, no robot
@@ -371,7 +371,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             raise CliError(
                 f"--viewer needs a display: {why}; without one, watch the robot in "
                 "Foxglove with `rgw view`",
-                USAGE,
+                CANNOT_SERVE,
             )
     if args.command == "sim":
         from backends.sim import SimBackend
@@ -389,7 +389,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
                 cameras=rig,
             )
         except ValueError as e:
-            raise CliError(f"rgw sim: {e}", USAGE) from None
+            raise CliError(str(e), USAGE) from None
     else:
         try:
             backend = plugin.build(options)
@@ -437,7 +437,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             viewer = Viewer(backend)
         except Exception as e:  # no OpenGL, a display that refuses the window
             gw.close()
-            raise CliError(f"--viewer: MuJoCo's viewer did not open: {e}", FAILED) from None
+            raise CliError(f"--viewer: MuJoCo's viewer did not open: {e}", CANNOT_SERVE) from None
     print(
         f"robot-gateway: backend {backend.name}, names {names}, listening on "
         f"{', '.join(listen)}"

@@ -4,6 +4,10 @@ against one ``rgw sim`` for the module (hands fitted, no cameras)."""
 from __future__ import annotations
 
 import json
+import os
+import pty
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -11,7 +15,7 @@ import pytest
 
 from cli import exitcodes
 
-from .conftest import GatewayProcess, free_port
+from .conftest import ROOT, GatewayProcess, free_port
 from .test_cli import rgw
 
 
@@ -31,9 +35,10 @@ def sim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, ...]]:
 def test_pub_to_the_tool_this_robot_lacks(sim: tuple[str, ...]) -> None:
     info = rgw("info", "--json", *sim)
     eps = {e["plain_name"]: e["available"] for e in json.loads(info.stdout)["endpoints"]}
-    # hands fitted: the grippers' topics are listed unavailable (they said available)
-    assert eps["/control/gripper/left"] is False and eps["/feedback/gripper/right"] is False
-    assert eps["/control/hand/left"] is True
+    # hands fitted: the grippers' commands are listed unavailable (they said available);
+    # their feedback is published (state UNKNOWN), so it stays available
+    assert eps["/control/gripper/left"] is False and eps["/control/gripper/right"] is False
+    assert eps["/control/hand/left"] is True and eps["/feedback/gripper/right"] is True
     out = rgw("pub", "/control/gripper/left", "{position: [50]}", *sim)
     assert out.returncode == exitcodes.UNAVAILABLE, out.stdout + out.stderr
     assert "/control/gripper/left" in out.stderr and "not available" in out.stderr
@@ -65,3 +70,92 @@ def test_pub_refused_by_a_read_only_gateway(tmp_path: Path) -> None:
         assert out.stderr.count("refused") == 1
     finally:
         gp.stop()
+
+
+# --- each outcome said once, in plain words ------------------------------------------------
+
+
+def test_a_refusal_has_one_prefix() -> None:
+    out = rgw("schema")
+    assert out.returncode == exitcodes.USAGE
+    assert out.stderr.startswith("rgw schema: give") and out.stderr.count("rgw schema:") == 1
+
+
+def test_a_bad_message_is_refused_in_plain_words() -> None:
+    out = rgw("pub", "/control/cmd_vel", '{linear: {x: "fast"}}')
+    assert out.returncode == exitcodes.USAGE
+    assert "linear.x: expected a number, got a string; nothing was sent" in out.stderr
+    assert "`" not in out.stderr, out.stderr  # msgspec's "Expected `float`, got `str`"
+    out = rgw("action", "/supervisor/change_system_mode", "{target_mode: [1]}")
+    assert "target_mode: expected a mapping {...}, got a list [...]" in out.stderr, out.stderr
+
+
+def _on_a_terminal(*args: str) -> tuple[int, str]:
+    """``rgw ARGS`` with stdout and stderr on one pseudo-terminal, as a person runs it."""
+    main, sub = pty.openpty()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cli.main", *args], cwd=ROOT, stdout=sub, stderr=sub
+    )
+    os.close(sub)
+    chunks = []
+    while True:
+        try:
+            data = os.read(main, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(main)
+    return proc.wait(timeout=60), b"".join(chunks).decode(errors="replace")
+
+
+def test_a_call_that_fails_is_said_once_on_a_terminal(sim: tuple[str, ...]) -> None:
+    rc, text = _on_a_terminal("call", "/map_manager/load_map", "{map_name: nosuchmap}", *sim)
+    assert rc == exitcodes.FAILED, text
+    assert text.count("no map named 'nosuchmap'") == 1, text
+
+
+def test_viewer_without_a_display_is_cannot_serve() -> None:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    out = subprocess_rgw(
+        env, "sim", "--viewer", "--no-cameras", "--listen", f"127.0.0.1:{free_port()}"
+    )
+    assert out.returncode == exitcodes.CANNOT_SERVE, out.stderr
+    assert "--viewer needs a display" in out.stderr
+
+
+def subprocess_rgw(env: dict[str, str], *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "cli.main", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+
+
+def _empty_recording(path: Path) -> Path:
+    from mcap.writer import Writer
+
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start()
+        w.finish()
+    return path
+
+
+@pytest.mark.parametrize(
+    "before",
+    [["--step"], ["--topics", "/feedback/joint", "/feedback/odom"]],
+    ids=["step", "topics"],
+)
+def test_play_keeps_the_file_after_an_open_option(tmp_path: Path, before: list[str]) -> None:
+    # argparse gave FILE to --step (not a number: an error) or to --topics (then "FILE is
+    # required"); the recording is what the user named
+    path = _empty_recording(tmp_path / "run.mcap")
+    out = rgw("play", *before, str(path), "--info")
+    assert "required" not in out.stderr and "invalid" not in out.stderr, out.stderr
+    assert out.returncode == exitcodes.OK, out.stderr
+    assert out.stdout.strip(), "nothing printed for --info"

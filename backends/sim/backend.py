@@ -114,11 +114,12 @@ class SimBackend(RobotCore):
     def available(self, name: str) -> bool:
         if self.cameras is not None and name in self.cameras.provides:
             return self.cameras.running  # a dead renderer publishes nothing
-        # /control/hand/left, /feedback/gripper/right ...: the tool an arm does not carry
-        # is not there (its commands are refused, not_fitted)
+        # /control/hand/left, /control/gripper/right: the tool an arm does not carry takes
+        # no command (refused, not_fitted); its feedback is still published (UNKNOWN)
         parts = name.split("/")
         if (
             len(parts) == 4
+            and parts[1] == "control"
             and parts[2] in ("hand", "gripper")
             and parts[3] in ("left", "right")
             and self.tools[0 if parts[3] == "left" else 1] != parts[2]
