@@ -109,14 +109,25 @@ def _versions(rep: Report, info: GatewayInfo) -> None:
 
 
 def _endpoints(rep: Report, info: GatewayInfo) -> set[str]:
+    """The served endpoints counted as ``rgw info`` counts them (one per served name, so
+    served = available + unavailable); a warning only when a main topic is missing: the
+    rest may be unavailable by design (services of another system mode, cameras the sim
+    runs without, the tool an arm does not carry)."""
     up = {e.plain_name or e.name for e in info.endpoints if e.available}
+    n_up = sum(1 for e in info.endpoints if e.available)
     down = [e.name for e in info.endpoints if not e.available]
-    detail = f"{len(info.endpoints)} served, {len(up)} available (backend {info.backend})"
-    if down:
-        more = f" and {len(down) - 5} more" if len(down) > 5 else ""
-        rep.add("endpoints", "warn", f"{detail}; unavailable: {', '.join(down[:5])}{more}")
-    else:
+    detail = f"{len(info.endpoints)} served, {n_up} available (backend {info.backend})"
+    if not down:
         rep.add("endpoints", "ok", detail)
+        return up
+    more = f" and {len(down) - 5} more" if len(down) > 5 else ""
+    missing = [name for name, _ in MAIN_TOPICS if name not in up]
+    served_main = [name for name in missing if any(e.plain_name == name for e in info.endpoints)]
+    level: Level = "warn" if served_main else "ok"
+    detail += f", {len(down)} unavailable: {', '.join(down[:5])}{more}"
+    if served_main:
+        detail += f"; main topics among them: {', '.join(served_main)}"
+    rep.add("endpoints", level, detail)
     return up
 
 

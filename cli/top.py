@@ -83,7 +83,12 @@ def _gauge(q: float, lo: float, hi: float, width: int = 12) -> str:
     return f"[red]{bar}[/red]" if near else bar
 
 
-def render(info: Any, latest: dict[str, Any], events: list[Any]) -> Any:
+#: Below this many lines (or 100 columns) the dashboard is drawn compact, to fit a
+#: terminal of 80x24: the joints in two columns, fewer columns, the last two events.
+COMPACT_BELOW: Final = (100, 40)
+
+
+def render(info: Any, latest: dict[str, Any], events: list[Any], compact: bool = False) -> Any:
     from rich.console import Group
     from rich.table import Table
 
@@ -111,13 +116,19 @@ def render(info: Any, latest: dict[str, Any], events: list[Any]) -> Any:
             f"error-dropped {st.latest_errordrop_id}",
         )
     parts.append(head)
-    parts.append(_joints(latest.get("/feedback/joint"), st))
-    parts.append(_base_and_tools(latest))
+    if compact:
+        grid = Table.grid(padding=(0, 2))
+        js = latest.get("/feedback/joint")
+        grid.add_row(_joints(js, st, JOINT_NAMES[:10]), _joints(js, st, JOINT_NAMES[10:]))
+        parts.append(grid)
+    else:
+        parts.append(_joints(latest.get("/feedback/joint"), st))
+    parts.append(_base_and_tools(latest, compact))
     ev = Table(title="events (_gateway/events)", title_justify="left", box=None)
-    ev.add_column("LEVEL")
-    ev.add_column("SOURCE")
-    ev.add_column("MESSAGE")
-    for e in events or []:
+    ev.add_column("LEVEL", no_wrap=True)
+    ev.add_column("SOURCE", no_wrap=True)
+    ev.add_column("MESSAGE", no_wrap=compact, overflow="ellipsis")
+    for e in (events or [])[-2 if compact else 0 :]:
         ev.add_row(e.level, e.source, f"{e.message} [{e.code}]")
     if not events:
         ev.add_row("", "", "none")
@@ -125,17 +136,23 @@ def render(info: Any, latest: dict[str, Any], events: list[Any]) -> Any:
     return Group(*parts)
 
 
-def _joints(js: Any, st: Any) -> Any:
+def _joints(js: Any, st: Any, only: tuple[str, ...] | None = None) -> Any:
+    """The joints' table; with ``only`` (compact), those joints in fewer columns."""
     from rich.table import Table
 
     from gateway.robot.description import BY_JOINT  # numpy: only when drawing
 
     t = Table(title="joints", title_justify="left", box=None, pad_edge=False)
-    for col in ("JOINT", "POS rad", "LIMITS", "", "VEL", "TORQUE Nm", "TEMP C", "MOTOR"):
+    cols = ("JOINT", "POS", "", "TAU", "TEMP") if only else (
+        "JOINT", "POS rad", "LIMITS", "", "VEL", "TORQUE Nm", "TEMP C", "MOTOR"
+    )  # fmt: skip
+    for col in cols:
         t.add_column(col, justify="right" if col not in ("JOINT", "", "MOTOR") else "left")
     pos = dict(zip(js.name, js.position, strict=False)) if js is not None else {}
     vel = dict(zip(js.name, js.velocity, strict=False)) if js is not None else {}
     for i, n in enumerate(JOINT_NAMES):
+        if only is not None and n not in only:
+            continue
         lo, hi = BY_JOINT[n].range
         q = pos.get(n, math.nan)
         temp = st.motor_temperature[i] if st is not None and i < len(st.motor_temperature) else None
@@ -143,6 +160,16 @@ def _joints(js: Any, st: Any) -> Any:
         err = st.motor_error_code[i] if st is not None and i < len(st.motor_error_code) else 0
         mstat = st.motor_status[i] if st is not None and i < len(st.motor_status) else ""
         motor = mstat + (f" [red]{MOTOR_ERRORS.get(err, err)}[/red]" if err else "")
+        hot = "" if temp is None else (f"[red]{temp:.0f}[/red]" if temp > 70 else f"{temp:.0f}")
+        if only is not None:  # a motor error shows as the joint's name in red
+            t.add_row(
+                f"[red]{n}[/red]" if err else n,
+                f"{q:+.2f}",
+                _gauge(q, lo, hi, 8) if not math.isnan(q) else "",
+                "" if tau is None else f"{tau:+.1f}",
+                hot,
+            )
+            continue
         t.add_row(
             n,
             f"{q:+.3f}",
@@ -156,12 +183,12 @@ def _joints(js: Any, st: Any) -> Any:
     return t
 
 
-def _base_and_tools(latest: dict[str, Any]) -> Any:
+def _base_and_tools(latest: dict[str, Any], compact: bool = False) -> Any:
     from rich.table import Table
 
     t = Table(title="base and hands", title_justify="left", box=None, pad_edge=False)
-    t.add_column("PART")
-    t.add_column("STATE")
+    t.add_column("PART", no_wrap=True, min_width=10)
+    t.add_column("STATE", no_wrap=compact, overflow="ellipsis")
     odom = latest.get("/feedback/odom")
     if odom is not None:
         p, o = odom.pose.pose.position, odom.pose.pose.orientation
@@ -213,8 +240,16 @@ def _once(args: argparse.Namespace, info: Any, state: State, up: set[str]) -> in
             raise CliError(f"no {missing} within {timeout_of(args):g} s", TIMEOUT)
         time.sleep(0.02)
     console = Console(width=None if sys.stdout.isatty() else 120)
-    console.print(render(info, latest, events))
+    console.print(render(info, latest, events, _compact(console)))
     return OK
+
+
+def _compact(console: Any) -> bool:
+    """Whether the terminal is too small for the full dashboard (see COMPACT_BELOW)."""
+    if not console.is_terminal:
+        return False
+    width, height = console.size
+    return bool(width < COMPACT_BELOW[0] or height < COMPACT_BELOW[1])
 
 
 def _live(args: argparse.Namespace, info: Any, state: State) -> int:
@@ -222,9 +257,10 @@ def _live(args: argparse.Namespace, info: Any, state: State) -> int:
 
     period = 1.0 / max(0.5, args.rate)
     try:
-        with Live(render(info, *state.snapshot()), auto_refresh=False, screen=False) as live:
+        with Live(auto_refresh=False, screen=False) as live:
             while True:
+                small = _compact(live.console)  # the terminal may be resized
+                live.update(render(info, *state.snapshot(), small), refresh=True)
                 time.sleep(period)
-                live.update(render(info, *state.snapshot()), refresh=True)
     except KeyboardInterrupt:
         return OK

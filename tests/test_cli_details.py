@@ -3,11 +3,15 @@ against one ``rgw sim`` for the module (hands fitted, no cameras)."""
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import pty
+import re
+import struct
 import subprocess
 import sys
+import termios
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -90,11 +94,14 @@ def test_a_bad_message_is_refused_in_plain_words() -> None:
     assert "target_mode: expected a mapping {...}, got a list [...]" in out.stderr, out.stderr
 
 
-def _on_a_terminal(*args: str) -> tuple[int, str]:
-    """``rgw ARGS`` with stdout and stderr on one pseudo-terminal, as a person runs it."""
+def _on_a_terminal(*args: str, size: tuple[int, int] = (80, 24)) -> tuple[int, str]:
+    """``rgw ARGS`` with stdout and stderr on one pseudo-terminal of ``size`` (columns,
+    lines), as a person runs it."""
     main, sub = pty.openpty()
+    fcntl.ioctl(sub, termios.TIOCSWINSZ, struct.pack("HHHH", size[1], size[0], 0, 0))
+    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "cli.main", *args], cwd=ROOT, stdout=sub, stderr=sub
+        [sys.executable, "-m", "cli.main", *args], cwd=ROOT, stdout=sub, stderr=sub, env=env
     )
     os.close(sub)
     chunks = []
@@ -159,3 +166,34 @@ def test_play_keeps_the_file_after_an_open_option(tmp_path: Path, before: list[s
     assert "required" not in out.stderr and "invalid" not in out.stderr, out.stderr
     assert out.returncode == exitcodes.OK, out.stderr
     assert out.stdout.strip(), "nothing printed for --info"
+
+
+# --- doctor and top ---------------------------------------------------------------------
+
+
+def test_doctor_counts_as_info_does_and_a_healthy_sim_is_ok(sim: tuple[str, ...]) -> None:
+    info = json.loads(rgw("info", "--json", *sim).stdout)
+    served = len(info["endpoints"])
+    up = sum(1 for e in info["endpoints"] if e["available"])
+    doc = rgw("doctor", "--json", "--duration", "1", *sim)
+    checks = {c["name"]: c for c in json.loads(doc.stdout)["checks"]}
+    detail = checks["endpoints"]["detail"]
+    m = re.match(r"(\d+) served, (\d+) available .*?(?:, (\d+) unavailable: (.*))?$", detail)
+    assert m is not None, detail
+    assert (int(m.group(1)), int(m.group(2))) == (served, up), detail  # "60 served, 56"
+    named = m.group(4) or ""
+    more = re.search(r" and (\d+) more$", named)
+    listed = len(named.split(", ")) + (int(more.group(1)) if more else 0) if named else 0
+    assert listed == served - up, detail
+    # unavailable by design here (no cameras, mapping outside MAPPING, the grippers)
+    assert checks["endpoints"]["level"] == "ok", detail
+
+
+def test_top_fits_a_terminal_of_80_by_24(sim: tuple[str, ...]) -> None:
+    rc, text = _on_a_terminal("top", "--once", *sim, size=(80, 24))
+    assert rc == exitcodes.OK, text
+    plain = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", text).replace("\r", "")
+    lines = plain.rstrip("\n").split("\n")
+    assert len(lines) <= 24 and max(len(line) for line in lines) <= 80, plain
+    for word in ("LEFT_J1", "RIGHT_J7", "ANKLE", "hand left", "hand right", "base", "events"):
+        assert word in plain, word
