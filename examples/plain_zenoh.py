@@ -11,6 +11,10 @@ encoding its selector asks for (``?encoding=json``) or that the request came in,
 *publishes* in its own encoding, MessagePack by default (``rgw sim``), JSON with
 ``--encoding json``. So every sample and reply is decoded by the encoding it carries:
 ``msgpack`` for ``application/msgpack``, ``json`` for ``application/json``.
+
+``msgpack`` (``pip install msgpack``) is the one package beyond zenoh; without it the
+example still runs, in JSON alone: queries are answered in JSON, and what the gateway
+publishes in MessagePack (the goal's feedback) is skipped, saying so once.
 """
 
 import json
@@ -18,8 +22,12 @@ import sys
 import threading
 import uuid
 
-import msgpack
 import zenoh
+
+try:
+    import msgpack
+except ImportError:  # robot-gateway's base install has no msgpack: JSON alone
+    msgpack = None
 
 LOCATOR = sys.argv[1] if len(sys.argv) > 1 else "tcp/127.0.0.1:7447"
 JSON = zenoh.Encoding("application/json")
@@ -30,6 +38,8 @@ def decode(payload: zenoh.ZBytes, encoding: zenoh.Encoding) -> object:
     body = payload.to_bytes()
     mime = str(encoding).split(";")[0]
     if mime == "application/msgpack":
+        if msgpack is None:
+            return None  # not readable here (see the module's docstring)
         return msgpack.unpackb(body)
     if mime == "application/json":
         return json.loads(body)
@@ -73,8 +83,15 @@ def main() -> None:
         goal_id = uuid.uuid4().hex
         action = "supervisor/change_system_mode"
 
+        skipped = threading.Event()
+
         def on_feedback(sample: zenoh.Sample) -> None:
             msg = decode(sample.payload, sample.encoding)  # MessagePack from `rgw sim`
+            if msg is None:
+                if not skipped.is_set():
+                    skipped.set()
+                    print("feedback in MessagePack, not decoded (pip install msgpack)")
+                return
             if msg["goal_id"] == goal_id:
                 fb = msg["feedback"]
                 print(f"feedback {fb['progress']:5.1f} % {fb['status']}")
@@ -91,7 +108,8 @@ def main() -> None:
             session, f"{action}/_action/get_result", {"goal_id": goal_id}, timeout=60
         )
         # feedback and result travel apart: the last feedback may come just after
-        done.wait(5.0)
+        if not skipped.is_set():
+            done.wait(5.0)
         print(f"result: status {reply['status']}, {reply['result']}")
         sub.undeclare()
 

@@ -42,6 +42,30 @@ def test_plain_zenoh(tmp_path: Path) -> None:
     assert "result: status 4" in out
 
 
+def test_plain_zenoh_without_msgpack(tmp_path: Path) -> None:
+    # the base install (`pip install -e .`) has no msgpack: the example runs in JSON
+    # (it failed with ModuleNotFoundError before); msgpack made unimportable here
+    gp = GatewayProcess(free_port(), tmp_path)
+    code = (
+        "import runpy, sys; sys.modules['msgpack'] = None; "
+        "sys.argv = sys.argv[1:]; runpy.run_path(sys.argv[0], run_name='__main__')"
+    )
+    try:
+        gp.wait_ready()
+        out = subprocess.run(
+            [sys.executable, "-c", code, str(ROOT / "examples" / "plain_zenoh.py"), gp.locator],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        gp.stop()
+    assert out.returncode == 0, out.stderr
+    assert "set_map_name('../../etc') -> err" in out.stdout
+    assert "feedback in MessagePack, not decoded (pip install msgpack)" in out.stdout
+    assert "result: status 4" in out.stdout
+
+
 def test_supervisor(gateway_process: GatewayProcess) -> None:
     out = run("supervisor.py", gateway_process.locator, "4")
     assert "current mode: STANDBY" in out
