@@ -46,6 +46,10 @@ if TYPE_CHECKING:
     from .robot import Robot
 
 HAND_MODES = {"position": 0, "velocity": 1, "current": 2}
+#: Seconds the first read of a feed (``robot.state``, ``part.q`` ...) waits for its first
+#: message after subscribing (once per feed; a loaded machine took over 2 s). The async
+#: face never waits (0).
+FIRST_WAIT = 5.0
 
 
 class Feeds:
@@ -63,7 +67,7 @@ class Feeds:
                 s = self._subs[name] = self._robot.subscribe(name, keep=1)
             return s
 
-    def latest(self, name: str, max_age: float, first: float = 2.0) -> Any:
+    def latest(self, name: str, max_age: float, first: float = FIRST_WAIT) -> Any:
         """The newest message of ``name``; StaleState if it is older than ``max_age`` s
         (or none came within ``first`` s of the first read); EndpointUnavailable at once
         if the gateway does not serve it (a part this robot lacks)."""

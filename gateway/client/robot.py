@@ -39,7 +39,7 @@ from ..transport.keys import client_token
 from .connection import Connection, ConnectionState, check_contract, open_node, query_info
 from .goals import Goal
 from .handles import MOVE
-from .parts import Arm, Base, Feeds, Gripper, Group, Hand, Joints, Torso
+from .parts import FIRST_WAIT, Arm, Base, Feeds, Gripper, Group, Hand, Joints, Torso
 from .state import RobotState
 from .subscription import Subscription
 
@@ -136,7 +136,7 @@ class Robot:
         ``max_state_age`` (the client does not act on old state)."""
         return self._state()
 
-    def _state(self, first: float = 2.0) -> RobotState:
+    def _state(self, first: float = FIRST_WAIT) -> RobotState:
         """``state``, waiting up to ``first`` s for the first message (0: what is cached,
         for the async face, which never blocks its loop)."""
         s = self._feeds.get("/feedback/robot_server_state")
