@@ -100,6 +100,12 @@ def test_joints(sim_process: GatewayProcess) -> None:
     assert "refused: [unknown_name] name[0]: unknown joint 'ELBOW'" in out
 
 
+def test_typed_client(sim_process: GatewayProcess) -> None:
+    out = run("typed_client.py", sim_process.locator)
+    assert "SpeedRatio 1: success True" in out and "20 joints, first ANKLE" in out
+    assert "maps: room" in out and "odometry in odom" in out
+
+
 def test_wholebody(sim_process: GatewayProcess) -> None:
     out = run("wholebody.py", sim_process.locator)
     assert "SpeedRatio 0.5: request" in out

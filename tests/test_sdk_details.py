@@ -219,3 +219,46 @@ def test_a_folder_named_schemas_in_the_working_directory(tmp_path: Path) -> None
     last = out.stderr.strip().splitlines()[-1]
     assert last.startswith("ImportError: `import schemas` found"), out.stderr
     assert str(tmp_path / "schemas") in last and "rename that folder" in last
+
+
+# --- typed generic calls -------------------------------------------------------------------
+
+
+def test_the_typed_overloads_are_the_catalogs() -> None:
+    from gateway.client import typed
+
+    here = ROOT / "gateway" / "client"
+    for name, is_async in typed.FILES.items():
+        for method in typed.METHODS:
+            block, wanted = typed.current(here / name, is_async, method)
+            assert block == wanted, f"{name} {method}: run python -m gateway.client.typed"
+
+
+def test_mypy_knows_what_each_name_returns(tmp_path: Path) -> None:
+    # the typed example's assert_type lines hold; a wrong use is an error naming the type
+    # (both calls returned Any before, so mypy passed anything)
+    ok = subprocess.run(
+        [sys.executable, "-m", "mypy", "--strict", "examples/typed_client.py"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    bad = tmp_path / "bad.py"
+    bad.write_text(
+        "from gateway.client import connect\n"
+        "with connect() as robot:\n"
+        '    x: int = robot.call("/control/set_property", {})\n'
+        '    y: str = robot.next("/feedback/joint")\n'
+    )
+    out = subprocess.run(
+        [sys.executable, "-m", "mypy", "--strict", str(bad)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert out.returncode == 1, out.stdout
+    assert '"SetProperty_Response", variable has type "int"' in out.stdout
+    assert '"JointState", variable has type "str"' in out.stdout

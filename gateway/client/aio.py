@@ -11,8 +11,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from collections.abc import AsyncIterator, Callable, Generator, Sequence
-from typing import Any
+from typing import Any, Literal, overload
 
+import schemas as _S
 from schemas import Endpoint, Event, GatewayInfo, GetResultResponse
 
 from ..transport import DEFAULT_ENDPOINT, Format
@@ -114,6 +115,150 @@ class AsyncRobot:
         s.sync = self.sync.subscribe(name, on, keep=1)
         return s
 
+    # --- next's typed overloads: `python -m gateway.client.typed` writes them ---
+    @overload
+    async def next(
+        self,
+        name: Literal[
+            "/camera_l/color/camera_info",
+            "/camera_r/color/camera_info",
+            "/orbbec/front/camera_info",
+            "/orbbec/rear/camera_info",
+        ],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.CameraInfo: ...
+    @overload
+    async def next(
+        self,
+        name: Literal["/camera/kfc_compressed"],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.CompressedImage: ...
+    @overload
+    async def next(
+        self,
+        name: Literal[
+            "/feedback/gripper/left",
+            "/feedback/gripper/right",
+            "/feedback_sim/gripper/left",
+            "/feedback_sim/gripper/right",
+        ],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.GripperState: ...
+    @overload
+    async def next(
+        self,
+        name: Literal[
+            "/feedback/hand/left",
+            "/feedback/hand/right",
+            "/feedback_sim/hand/left",
+            "/feedback_sim/hand/right",
+        ],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.HandState: ...
+    @overload
+    async def next(
+        self,
+        name: Literal[
+            "/camera/left_eye",
+            "/camera/left_eye_resize",
+            "/camera/right_eye",
+            "/camera/right_eye_resize",
+            "/camera_l/color/image_rect_raw",
+            "/camera_l/depth/image_rect_raw",
+            "/camera_r/color/image_rect_raw",
+            "/camera_r/depth/image_rect_raw",
+            "/orbbec/front/depth",
+            "/orbbec/front/rgb",
+            "/orbbec/rear/depth",
+            "/orbbec/rear/rgb",
+        ],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.Image: ...
+    @overload
+    async def next(
+        self,
+        name: Literal["/imu/chassis/refined"],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.Imu: ...
+    @overload
+    async def next(
+        self,
+        name: Literal[
+            "/feedback/joint",
+            "/feedback/joint_sim",
+        ],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.JointState: ...
+    @overload
+    async def next(
+        self,
+        name: Literal[
+            "/laser_scan/front",
+            "/laser_scan/rear",
+        ],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.LaserScan: ...
+    @overload
+    async def next(
+        self,
+        name: Literal["/feedback/odom"],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.Odometry: ...
+    @overload
+    async def next(
+        self,
+        name: Literal["/feedback/omni_chassis_motors"],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.OmniChassis: ...
+    @overload
+    async def next(
+        self,
+        name: Literal["/feedback/chassis_pose"],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.PoseStamped: ...
+    @overload
+    async def next(
+        self,
+        name: Literal[
+            "/feedback/robot_server_state",
+            "/feedback/robot_server_state_sim",
+        ],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.RobotServerState: ...
+    @overload
+    async def next(
+        self,
+        name: Literal["/camera/kfc_calib_data"],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.String: ...
+    @overload
+    async def next(
+        self,
+        name: Literal["/supervisor/system_status"],
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> _S.SystemStatus: ...
+    @overload
+    async def next(
+        self,
+        name: str,
+        timeout: float = 5.0,
+        where: Callable[[Any], bool] | None = None,
+    ) -> Any: ...
+    # --- end of next's typed overloads ---
     async def next(
         self, name: str, timeout: float = 5.0, where: Callable[[Any], bool] | None = None
     ) -> Any:
@@ -141,6 +286,97 @@ class AsyncRobot:
     async def publish(self, name: str, msg: Any) -> None:
         self.sync.publish(name, msg)
 
+    # --- call's typed overloads: `python -m gateway.client.typed` writes them ---
+    @overload
+    async def call(
+        self,
+        name: Literal["/map_manager/remove_map"],
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> _S.DeleteMap_Response: ...
+    @overload
+    async def call(
+        self,
+        name: Literal["/save_charging_pose"],
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> _S.Empty_Response: ...
+    @overload
+    async def call(
+        self,
+        name: Literal["/map_manager/get_current_map_info"],
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> _S.GetMapInfo_Response: ...
+    @overload
+    async def call(
+        self,
+        name: Literal["/map_manager/get_map_list"],
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> _S.GetMapList_Response: ...
+    @overload
+    async def call(
+        self,
+        name: Literal[
+            "/map_manager/get_map_folder",
+            "/map_manager/get_map_name",
+        ],
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> _S.GetString_Response: ...
+    @overload
+    async def call(
+        self,
+        name: Literal["/map_manager/load_map"],
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> _S.LoadMap_Response: ...
+    @overload
+    async def call(
+        self,
+        name: Literal["/mapping_node/set_map_name"],
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> _S.SetMapName_Response: ...
+    @overload
+    async def call(
+        self,
+        name: Literal["/localization_node/relocalization"],
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> _S.SetPose_Response: ...
+    @overload
+    async def call(
+        self,
+        name: Literal[
+            "/control/set_property",
+            "/control/set_property_sim",
+        ],
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> _S.SetProperty_Response: ...
+    @overload
+    async def call(
+        self,
+        name: Literal[
+            "/localization_node/reset_localization",
+            "/localization_node/start_localization",
+            "/localization_node/stop_localization",
+            "/mapping_node/finish_mapping",
+            "/mapping_node/start_mapping",
+        ],
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> _S.Trigger_Response: ...
+    @overload
+    async def call(
+        self,
+        name: str,
+        request: Any = None,
+        timeout: float = 10.0,
+    ) -> Any: ...
+    # --- end of call's typed overloads ---
     async def call(self, name: str, request: Any = None, timeout: float = 10.0) -> Any:
         return await asyncio.to_thread(self.sync.call, name, request, timeout)
 
