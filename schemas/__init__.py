@@ -12,6 +12,7 @@ from ._base import STRUCTS as STRUCTS
 from ._base import ActionType as ActionType
 from ._base import CommandError as CommandError
 from ._base import GatewayError as GatewayError
+from ._base import InputError as InputError
 from ._base import Lenient as Lenient
 from ._base import ServiceType as ServiceType
 from ._base import Strict as Strict

@@ -75,7 +75,12 @@ class GatewayError(Exception):
         self.field = field
 
 
-class CommandError(GatewayError, ValueError):
+class InputError(GatewayError, ValueError):
+    """The caller's input is bad (a field breaks a rule): fix the call; nothing was sent
+    or nothing changed. The group of CommandError and PayloadError."""
+
+
+class CommandError(InputError):
     """A command or request broke a rule of the interface: ``CommandError(code, rule,
     field)``, the order of every error of the project.
 

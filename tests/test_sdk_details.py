@@ -262,3 +262,32 @@ def test_mypy_knows_what_each_name_returns(tmp_path: Path) -> None:
     assert out.returncode == 1, out.stdout
     assert '"SetProperty_Response", variable has type "int"' in out.stdout
     assert '"JointState", variable has type "str"' in out.stdout
+
+
+# --- the exception tree -------------------------------------------------------------------
+
+
+def test_errors_are_grouped_by_what_a_caller_can_do() -> None:
+    import gateway.client as c
+
+    groups = {
+        c.InputError: {c.CommandError, c.PayloadError},
+        c.Refused: {c.ServiceError, c.GoalRejected, c.GoalFailed, c.GoalUnknown},
+        c.LinkError: {c.GatewayNotFound, c.GatewayLost, c.StaleState, c.ContractMismatch},
+    }
+    groups[c.Refused].add(c.EndpointUnavailable)
+    for group, members in groups.items():
+        assert issubclass(group, c.GatewayError)
+        for m in members:
+            assert issubclass(m, group), (m, group)
+            others = set(groups) - {group}
+            assert not any(issubclass(m, o) for o in others), m
+    assert issubclass(c.Timeout, TimeoutError) and not issubclass(c.Timeout, c.LinkError)
+    assert issubclass(c.InputError, ValueError) and issubclass(c.GatewayLost, ConnectionError)
+    # every error the SDK exports is in the one place that documents them
+    doc = (ROOT / "docs" / "sdk.md").read_text(encoding="utf-8")
+    tree = doc.split("## Exceptions", 1)[1].split("```", 2)[1]
+    errors = {n for n in c.__all__ if isinstance(getattr(c, n), type)
+              and issubclass(getattr(c, n), c.GatewayError)}  # fmt: skip
+    missing = {n for n in errors if n not in tree}
+    assert not missing, missing

@@ -1,35 +1,38 @@
-"""Every exception of the project, in one tree with one argument order.
+"""Every exception of the project, in one tree grouped by what a caller can do.
 
 Each error carries ``code`` (a short machine-readable word), ``message`` (for people)
 and ``field`` (the dotted path of the offending field, or ""), and is built as
 ``Error(code, message, field)``. All of them are importable from ``gateway.client``.
+As httpx's (``RequestError`` / ``HTTPStatusError``), four groups say what to do:
 
 ::
 
-    GatewayError                      the root (schemas.GatewayError)
-    ├── CommandError  (ValueError)    a Struct broke a rule when built in Python (schemas)
-    ├── PayloadError  (ValueError)    a message or reply that cannot be accepted: it names
-    │                                 the field and the rule; raised before anything is sent
-    ├── ServiceError                  a service answered ``reply_err`` (code "unavailable",
-    │                                 "bad_value", ...)
-    ├── GoalRejected                  the gateway refused a goal (code "rejected")
-    ├── GoalFailed                    a typed motion ended ABORTED or CANCELED (``.result``)
-    │   └── GoalUnknown               its outcome is unknown: the gateway restarted (code
-    │                                 "unknown_after_restart") or forgot it ("unknown_goal")
-    ├── EndpointUnavailable           the gateway does not serve this part (e.g. a gripper
-    │                                 on a robot with hands)
-    ├── Timeout       (TimeoutError)  nothing answered in time, the gateway being there
-    ├── StaleState                    the newest state is older than the bound you chose
-    ├── ContractMismatch              the gateway speaks another major contract version
-    ├── GatewayNotFound (ConnectionError)  the first connect found no gateway
-    └── GatewayLost     (ConnectionError)  the gateway went away during a call, or is away
+    GatewayError                        the root (schemas.GatewayError)
+    ├── InputError (ValueError)         your input is bad: fix the call (nothing was sent)
+    │   ├── CommandError                a Struct broke a rule when built in Python (schemas)
+    │   └── PayloadError                a message or reply that cannot be accepted: it names
+    │                                   the field and the rule
+    ├── Refused                         the robot refused, or could not do it: read code and
+    │   │                               message; retrying the same call changes nothing
+    │   ├── ServiceError                a service answered ``reply_err`` ("unavailable", ...)
+    │   ├── GoalRejected                the gateway refused a goal (code "rejected", ...)
+    │   ├── GoalFailed                  a typed motion ended ABORTED or CANCELED (``.result``)
+    │   │   └── GoalUnknown             its outcome is unknown ("unknown_after_restart",
+    │   │                               "unknown_goal"): read the state before going on
+    │   └── EndpointUnavailable         the gateway does not serve this part
+    ├── LinkError                       the link to the gateway failed: check it, try again
+    │   ├── GatewayNotFound (ConnectionError)  the first connect found no gateway
+    │   ├── GatewayLost     (ConnectionError)  it went away during a call, or is away
+    │   ├── StaleState                  the newest state is older than the bound you chose
+    │   └── ContractMismatch            the gateway speaks another major contract version
+    └── Timeout (TimeoutError)          nothing answered in time, the gateway being there
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from schemas import CommandError, GatewayError
+from schemas import CommandError, GatewayError, InputError
 
 __all__ = [
     "CommandError",
@@ -41,22 +44,35 @@ __all__ = [
     "GoalFailed",
     "GoalRejected",
     "GoalUnknown",
+    "InputError",
+    "LinkError",
     "PayloadError",
+    "Refused",
     "ServiceError",
     "StaleState",
     "Timeout",
 ]
 
 
-class PayloadError(GatewayError, ValueError):
+class Refused(GatewayError):
+    """The robot (its gateway) refused the call or could not do it: ``code`` and
+    ``message`` say why; the same call again changes nothing."""
+
+
+class LinkError(GatewayError):
+    """The link to the gateway failed (none found, lost, too old a state, another
+    contract): check the gateway and the network, then try again."""
+
+
+class PayloadError(InputError):
     """A payload that cannot be accepted: ``code``, ``message`` and ``field`` (dotted path)."""
 
 
-class ServiceError(GatewayError):
+class ServiceError(Refused):
     """A service answered ``reply_err``: ``code``, ``message`` and ``field``."""
 
 
-class GoalRejected(GatewayError):
+class GoalRejected(Refused):
     """A goal was refused before it started (by the gateway or an ``accept`` callback).
 
     ``GoalRejected(code, message, field)``; the one-argument form ``GoalRejected(reason)``
@@ -69,7 +85,7 @@ class GoalRejected(GatewayError):
         super().__init__(code, message, field)
 
 
-class GoalFailed(GatewayError):
+class GoalFailed(Refused):
     """A motion ended without success: code ``"aborted"`` or ``"canceled"``; ``result``
     is the action's Result (its ``message`` says why) and ``status`` the final status."""
 
@@ -87,7 +103,7 @@ class GoalUnknown(GoalFailed):
     may or may not have finished the motion: read the state before going on."""
 
 
-class EndpointUnavailable(GatewayError):
+class EndpointUnavailable(Refused):
     """The gateway does not serve this endpoint (its ``_gateway/info`` says unavailable)."""
 
 
@@ -95,20 +111,20 @@ class Timeout(GatewayError, TimeoutError):
     """Nothing answered (or no message came) within the timeout; code ``"timeout"``."""
 
 
-class StaleState(GatewayError):
+class StaleState(LinkError):
     """The newest state is older than the client's bound (``max_state_age``); code
     ``"stale_state"``. The client refuses to act on it rather than guess."""
 
 
-class ContractMismatch(GatewayError):
+class ContractMismatch(LinkError):
     """The gateway's ``contract_version`` has another major number than this client's."""
 
 
-class GatewayNotFound(GatewayError, ConnectionError):
+class GatewayNotFound(LinkError, ConnectionError):
     """The first connect found no gateway: the connection was refused (at once) or
     nothing answered ``_gateway/info`` within the timeout; code ``"not_found"``."""
 
 
-class GatewayLost(GatewayError, ConnectionError):
+class GatewayLost(LinkError, ConnectionError):
     """The gateway went away: a call in flight raised this when its timeout ran out, or
     the client was told not to reconnect; code ``"lost"``."""
