@@ -49,7 +49,9 @@ def register(sub: Subparsers) -> None:
         type=float,
         default=None,
         metavar="S",
-        help="stop after S seconds of the gateway's clock (default: until Ctrl-C)",
+        help="stop after S seconds of the robot's clock, not the wall's: for `rgw sim` "
+        "simulated seconds, which take longer on a slow machine (the progress says both; "
+        "default: until Ctrl-C)",
     )
     r.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     client_options(r)
@@ -100,6 +102,10 @@ def register(sub: Subparsers) -> None:
     p.add_argument("--encoding", choices=("msgpack", "json"), default=None)
     p.add_argument("--zenoh-config", default=None, metavar="FILE")
     p.set_defaults(func=cmd_play)
+
+
+#: Seconds between progress lines when stderr is not a terminal.
+PIPE_PROGRESS = 5.0
 
 
 def _human(n: float) -> str:
@@ -156,20 +162,39 @@ def cmd_record(args: argparse.Namespace) -> int:
             flush=True,
         )
 
+        t0 = time.monotonic()
+
         def line() -> str:
             s = rec.stats
             drop = f", {s.dropped} dropped" if s.dropped else ""
+            of = f" of {args.duration:g}" if args.duration is not None else ""
             return (
                 f"{s.messages:,} messages, {_human(s.data_bytes)} of data, "
-                f"{_human(s.file_bytes)} on disk, {s.seconds:.1f} s, "
-                f"{len(s.per_topic)} topics{drop}"
+                f"{_human(s.file_bytes)} on disk, {s.seconds:.1f}{of} s of robot time "
+                f"in {time.monotonic() - t0:.0f} s, {len(s.per_topic)} topics{drop}"
             )
 
-        with console.status(line()) as status:
+        if console.is_terminal:
+            with console.status(line()) as status:
+                while not stop.wait(0.25) and not rec.wait(0):
+                    status.update(line())
+        else:  # a pipe or a log: a line now and then, so that it is seen to progress
+            next_line = time.monotonic() + 1.0  # the first after a second
             while not stop.wait(0.25) and not rec.wait(0):
-                status.update(line())
+                if time.monotonic() >= next_line:
+                    print(f"recording: {line()}", file=sys.stderr, flush=True)
+                    next_line += PIPE_PROGRESS
         stats = rec.stop()
     print(f"recorded {line()} into {out}", file=sys.stderr, flush=True)
+    rates = {e.name: e.rate for e in robot.info.endpoints if e.rate > 0}
+    for topic, (n, expected) in sorted(stats.missing(rates).items()):
+        here = stats.dropped_per_topic.get(topic, 0)
+        mine = f"; {here:,} of them dropped here" if here else ""
+        print(
+            f"rgw record: {topic}: {n:,} of {expected:,} at {rates[topic]:g} Hz over its "
+            f"span, {expected - n:,} missing ({100 * (expected - n) / expected:.1f} %){mine}",
+            file=sys.stderr,
+        )
     if stats.undecodable:
         print(
             f"rgw record: {stats.undecodable} samples were not MessagePack or JSON", file=sys.stderr

@@ -197,3 +197,32 @@ def test_top_fits_a_terminal_of_80_by_24(sim: tuple[str, ...]) -> None:
     assert len(lines) <= 24 and max(len(line) for line in lines) <= 80, plain
     for word in ("LEFT_J1", "RIGHT_J7", "ANKLE", "hand left", "hand right", "base", "events"):
         assert word in plain, word
+
+
+# --- record: robot time, progress in a pipe, what was lost -------------------------------
+
+
+def test_record_in_a_pipe_says_robot_time_and_progress(
+    sim: tuple[str, ...], tmp_path: Path
+) -> None:
+    out = rgw("record", "/feedback/joint", "-o", str(tmp_path / "r.mcap"), "--duration", "2", *sim)
+    assert out.returncode == exitcodes.OK, out.stderr
+    lines = out.stderr.splitlines()
+    # 2 s of the robot's clock take at least 2 s of wall time: one progress line or more
+    assert any(ln.startswith("recording: ") and "of 2 s of robot time" in ln for ln in lines)
+    last = next(ln for ln in lines if ln.startswith("recorded "))
+    assert re.search(r"[\d.]+ of 2 s of robot time in \d+ s", last), last
+
+
+def test_what_was_lost_is_counted_per_topic() -> None:
+    from gateway.record.recorder import Stats
+
+    s = Stats()
+    s.per_topic = {"/feedback/joint_sim": 376, "/feedback/odom": 100, "/events": 3}
+    s.span_ns = {
+        "/feedback/joint_sim": (0, 2_000_000_000),  # 2 s at 200 Hz: 401 expected
+        "/feedback/odom": (0, 1_980_000_000),  # 50 Hz: 100 expected, all there
+        "/events": (0, 2_000_000_000),  # no nominal rate: not judged
+    }
+    rates = {"/feedback/joint_sim": 200.0, "/feedback/odom": 50.0}
+    assert s.missing(rates) == {"/feedback/joint_sim": (376, 401)}

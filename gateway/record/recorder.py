@@ -111,10 +111,30 @@ class Stats:
     first_ns: int = 0
     last_ns: int = 0
     per_topic: dict[str, int] = field(default_factory=dict)
+    #: each topic's first and last log time (ns of the gateway's clock)
+    span_ns: dict[str, tuple[int, int]] = field(default_factory=dict)
+    #: samples dropped here, by topic (the queue to the writer was full)
+    dropped_per_topic: dict[str, int] = field(default_factory=dict)
 
     @property
     def seconds(self) -> float:
         return (self.last_ns - self.first_ns) / 1e9 if self.messages else 0.0
+
+    def missing(self, rates: dict[str, float]) -> dict[str, tuple[int, int]]:
+        """Topic -> (recorded, expected) where fewer came than the topic's nominal rate
+        (``rates``, Hz of the gateway's clock; ``_gateway/info`` declares them) over the
+        span it was recorded for, by more than 1 % and one message: what the link, the
+        gateway or this recorder lost (``dropped_per_topic`` is this recorder's part)."""
+        out: dict[str, tuple[int, int]] = {}
+        for topic, n in self.per_topic.items():
+            rate = rates.get(topic, 0.0)
+            span = self.span_ns.get(topic)
+            if rate <= 0 or span is None:
+                continue
+            expected = round((span[1] - span[0]) / 1e9 * rate) + 1
+            if expected - n > max(1, 0.01 * expected):
+                out[topic] = (n, expected)
+        return out
 
 
 class Recorder:
@@ -309,6 +329,9 @@ class Recorder:
                 # a message over what a reader accepts (mcapfile) is never written
                 if self._queued + n > self.max_queued_bytes or n > MAX_MESSAGE_BYTES:
                     self.stats.dropped += 1
+                    topic = self.channels[index].topic
+                    per = self.stats.dropped_per_topic
+                    per[topic] = per.get(topic, 0) + 1
                     return
                 self._queued += n
             self._q.put((index, now, payload, str(sample.encoding)))
@@ -356,6 +379,8 @@ class Recorder:
                     st.messages += 1
                     st.data_bytes += len(data)
                     st.per_topic[spec.topic] = st.per_topic.get(spec.topic, 0) + 1
+                    a, b = st.span_ns.get(spec.topic, (t, t))
+                    st.span_ns[spec.topic] = (min(a, t), max(b, t))
                     if st.messages == 1:
                         st.first_ns = t
                     st.first_ns = min(st.first_ns, t)
