@@ -37,6 +37,8 @@ rgw echo /feedback/joint --hz   # rate statistics, like `ros2 topic hz`
 rgw echo /feedback/joint --jsonl | jq .position[0]
 rgw echo _gateway/events        # why commands were refused
 rgw echo /feedback/robot_server_state --timeout 2   # exit 7 if nothing comes in 2 s
+rgw echo /camera/left_eye --save shots --count 10   # ten PNG files in shots/
+rgw echo /camera/left_eye --bw  # bandwidth, like `ros2 topic bw`
 """
 PUB_EXAMPLES = """
 rgw pub /control/joint_position '{name: [NECK1], position: [0.3]}'   # once; exit 4/5 if refused
@@ -68,6 +70,16 @@ def register(sub: Subparsers) -> None:
     e = command(sub, "echo", "print the messages of a topic", ECHO_EXAMPLES)
     e.add_argument("name", help="topic name (plain or sim twin), _gateway/events or /clock")
     e.add_argument("--hz", action="store_true", help="print rate statistics instead")
+    e.add_argument(
+        "--bw", action="store_true", help="print the bandwidth instead, like `ros2 topic bw`"
+    )
+    e.add_argument(
+        "--save",
+        default=None,
+        metavar="DIR",
+        help="write camera images into DIR as numbered PNG (Image) or JPEG/PNG "
+        "(CompressedImage) files instead of printing them",
+    )
     e.add_argument("--window", type=int, default=1000, help="samples in the --hz window")
     e.add_argument("--count", type=int, default=0, help="stop after N messages")
     e.add_argument("--once", action="store_true", help="print one message and exit")
@@ -277,12 +289,67 @@ def echo_type(name: str) -> type[msgspec.Struct]:
     return topic_type(names.endpoint(name, ("pub",)))
 
 
+class Bandwidth:
+    """``ros2 topic bw``-style figures over a window of payload sizes (bytes on the wire)."""
+
+    def __init__(self, window: int) -> None:
+        self.samples: deque[tuple[float, int]] = deque(maxlen=window)
+        self.lock = threading.Lock()
+        self.count = 0
+
+    def add(self, size: int) -> None:
+        with self.lock:
+            self.samples.append((time.monotonic(), size))
+            self.count += 1
+
+    def last(self) -> float | None:
+        with self.lock:
+            return self.samples[-1][0] if self.samples else None
+
+    def report(self) -> str | None:
+        with self.lock:
+            s = list(self.samples)
+        if len(s) < 2:
+            return None
+        sizes = [n for _, n in s]
+        span = max(s[-1][0] - s[0][0], 1e-9)
+        rate = sum(sizes[1:]) / span
+        return (
+            f"average: {_bytes(rate)}/s\n\tmean: {_bytes(statistics.fmean(sizes))} "
+            f"min: {_bytes(min(sizes))} max: {_bytes(max(sizes))} window: {len(s)}"
+        )
+
+
+def _bytes(n: float) -> str:
+    for unit in ("B", "KB", "MB"):
+        if n < 1000:
+            return f"{n:.2f} {unit}"
+        n /= 1000
+    return f"{n:.2f} GB"
+
+
+class _Saving:
+    """The echo loop's printer for ``--save``: each message a file, a line saying so."""
+
+    def __init__(self, saver: Any) -> None:
+        self.saver = saver
+
+    def emit(self, msg: Any) -> None:
+        print(self.saver.save(msg), flush=True)
+
+
 def cmd_echo(args: argparse.Namespace) -> int:
     type_ = echo_type(args.name)
     if args.field:
         check_field(type_, args.field)
+    if args.save and (args.hz or args.bw):
+        raise CliError("--save writes the messages; --hz and --bw only measure them", USAGE)
     limit = 1 if args.once else args.count
-    printer = Printer(args.jsonl, args.field)
+    printer: Any = Printer(args.jsonl, args.field)
+    if args.save:
+        from .images import Saver
+
+        printer = _Saving(Saver(args.save, type_.__name__))
     gap = args.timeout  # None: wait for messages for ever
     inbox: queue.Queue[Any] = queue.Queue(maxsize=1000)
     dropped = [0]
@@ -311,6 +378,8 @@ def cmd_echo(args: argparse.Namespace) -> int:
             sub = robot.node.subscribe("/clock", Clock, on)
         else:
             names.check_served(args.name, names.endpoint(args.name, ("pub",)), robot.info)
+            if args.bw:
+                return _bandwidth(args, robot, gap)
             sub = robot.subscribe(args.name, on, keep=1)
         try:
             return _echo_loop(args, printer, inbox, rate, limit, gap, dropped)
@@ -318,9 +387,33 @@ def cmd_echo(args: argparse.Namespace) -> int:
             (sub.close if hasattr(sub, "close") else sub.undeclare)()
 
 
+def _bandwidth(args: argparse.Namespace, robot: Any, gap: float | None) -> int:
+    """``--bw``: the payloads' sizes as they come (not decoded), reported each second."""
+    bw = Bandwidth(args.window)
+    key = robot.node.key(robot.resolve(args.name)[0])
+    sub = robot.node.session.declare_subscriber(key, lambda sample: bw.add(len(sample.payload)))
+    last = time.monotonic()
+    try:
+        while True:
+            time.sleep(1.0)
+            t = bw.last()
+            if t is not None and t > last:
+                last = t
+            r = bw.report()
+            print(r if r else "no new messages", flush=True)
+            if args.count and bw.count >= args.count:
+                return OK
+            if gap is not None and time.monotonic() - last > gap:
+                raise CliError(f"{args.name}: no message within {gap:g} s", TIMEOUT)
+    except KeyboardInterrupt:
+        return OK
+    finally:
+        sub.undeclare()
+
+
 def _echo_loop(
     args: argparse.Namespace,
-    printer: Printer,
+    printer: Any,
     inbox: queue.Queue[Any],
     rate: Rate,
     limit: int,

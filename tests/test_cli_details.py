@@ -12,12 +12,14 @@ import struct
 import subprocess
 import sys
 import termios
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from cli import exitcodes
+from gateway.client import connect
 
 from .conftest import ROOT, GatewayProcess, free_port
 from .test_cli import rgw
@@ -226,3 +228,60 @@ def test_what_was_lost_is_counted_per_topic() -> None:
     }
     rates = {"/feedback/joint_sim": 200.0, "/feedback/odom": 50.0}
     assert s.missing(rates) == {"/feedback/joint_sim": (376, 401)}
+
+
+# --- camera images to files, bandwidth ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def camsim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, ...]]:
+    """A sim with its cameras, small and slow (the renderer is real: MuJoCo through EGL)."""
+    gp = GatewayProcess(
+        free_port(), tmp_path_factory.mktemp("cams"), "--camera", "all=64x48@5", command="sim"
+    )
+    try:
+        gp.wait_ready(timeout=120)
+        # the gateway answers before its renderer does: the cameras come up after
+        deadline = time.monotonic() + 120
+        while not _camera_up(gp.locator):
+            assert time.monotonic() < deadline, "the cameras did not come up"
+            time.sleep(0.5)
+        yield ("--connect", gp.locator)
+    finally:
+        gp.stop()
+
+
+def _camera_up(locator: str) -> bool:
+    with connect(locator, timeout=30) as robot:
+        return robot.available("/camera/left_eye")
+
+
+def test_echo_saves_camera_images(camsim: tuple[str, ...], tmp_path: Path) -> None:
+    pil = pytest.importorskip("PIL.Image")
+    for topic, folder, mode in (
+        ("/camera/left_eye", "eye", "RGB"),
+        ("/camera_l/depth/image_rect_raw", "depth", "I;16"),
+    ):
+        out = rgw("echo", topic, "--save", str(tmp_path / folder), "--count", "2", *camsim)
+        assert out.returncode == exitcodes.OK, out.stderr
+        files = sorted((tmp_path / folder).iterdir())
+        assert [f.name for f in files] == ["000001.png", "000002.png"], out.stdout
+        assert "wrote " in out.stdout and "64x48" in out.stdout
+        with pil.open(files[0]) as im:
+            assert im.size == (64, 48) and im.mode.startswith(mode[:3]), im.mode
+    out = rgw("echo", "/camera/kfc_compressed", "--save", str(tmp_path / "kfc"), "--once", *camsim)
+    assert out.returncode == exitcodes.OK, out.stderr
+    (jpeg,) = (tmp_path / "kfc").iterdir()
+    assert jpeg.suffix == ".jpg" and jpeg.read_bytes()[:2] == b"\xff\xd8"
+    # not a camera: refused by name before anything is written
+    out = rgw("echo", "/feedback/joint", "--save", str(tmp_path / "no"), *camsim)
+    assert out.returncode == exitcodes.USAGE and "camera images" in out.stderr
+    assert not (tmp_path / "no").exists()
+
+
+def test_echo_bw(camsim: tuple[str, ...]) -> None:
+    out = rgw("echo", "/camera/left_eye", "--bw", "--count", "10", *camsim)
+    assert out.returncode == exitcodes.OK, out.stderr
+    m = re.search(r"mean: ([\d.]+) KB", out.stdout)
+    assert m is not None, out.stdout
+    assert float(m.group(1)) > 64 * 48 * 3 / 1000  # an rgb8 frame of 64x48, and a header
