@@ -315,7 +315,7 @@ class Bandwidth:
         span = max(s[-1][0] - s[0][0], 1e-9)
         rate = sum(sizes[1:]) / span
         return (
-            f"average: {_bytes(rate)}/s\n\tmean: {_bytes(statistics.fmean(sizes))} "
+            f"average: {_bytes(rate)}/s\n\tmean: {_bytes(sum(sizes) / len(sizes))} "
             f"min: {_bytes(min(sizes))} max: {_bytes(max(sizes))} window: {len(s)}"
         )
 
