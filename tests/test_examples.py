@@ -144,3 +144,23 @@ def test_readme_sdk_snippet(sim_process: GatewayProcess) -> None:
     )
     assert out.returncode == 0, out.stderr
     assert "success=True" in out.stdout
+
+
+# Last: it leaves the base wherever the arcs took it.
+def test_base_from_wherever_it_stands(sim_process: GatewayProcess) -> None:
+    """examples/base.py run again and again (so not from its start pose) drives only
+    while the front lidar sees room, and never ends in a protective stop with exit 0 (a
+    third run met the furniture, status Error, exit 0)."""
+    for _ in range(4):
+        out = subprocess.run(
+            [sys.executable, str(ROOT / "examples" / "base.py"), sim_process.locator],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        status = re.search(r"robot status: (\w+)", out.stdout)
+        assert status is not None, out.stdout + out.stderr
+        if status.group(1) == "Error":
+            assert out.returncode != 0, out.stdout
+        assert out.returncode == 0 and status.group(1) != "Error", out.stdout + out.stderr
