@@ -70,6 +70,8 @@ def test_pub_refused_by_a_read_only_gateway(tmp_path: Path) -> None:
             gp.locator,
             "--check",
             "10",  # a loaded machine: the refusal comes when it comes (then at once)
+            "--timeout",
+            "60",
         )
         assert out.returncode == exitcodes.REJECTED, out.stdout + out.stderr
         assert "the gateway refused the message" in out.stderr and "[read_only]" in out.stderr

@@ -24,13 +24,13 @@ each body becomes a link, each joint a joint, each site a frame:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Final
 from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from schemas import JOINT_NAMES
 
@@ -207,7 +207,7 @@ class FrameTree:
                 r, half = float(size[0]), float(size[1])
                 out.append(Shape("cylinder", _t3(pos), _t4(quat), (r, 2 * half)))
                 if t == mujoco.mjtGeom.mjGEOM_CAPSULE:  # the two round ends
-                    z = Rotation.from_quat(quat, scalar_first=True).apply([0.0, 0.0, half])
+                    z = _rotate(quat, (0.0, 0.0, half))
                     for sign in (1.0, -1.0):
                         out.append(Shape("sphere", _t3(pos + sign * z), (1, 0, 0, 0), (r,)))
         return out
@@ -228,19 +228,41 @@ class FrameTree:
 
         Revolute: T = T_origin · Rot(axis, q); prismatic: T = T_origin · Trans(axis q).
         """
-        r0 = Rotation.from_quat(j.quat, scalar_first=True)
+        r0 = np.asarray(j.quat, dtype=float)  # w, x, y, z
         t = np.asarray(j.xyz, dtype=float)
+        r = r0
         if j.kind == "revolute":
-            r = r0 * Rotation.from_rotvec(np.asarray(j.axis) * q)
+            axis = np.asarray(j.axis, dtype=float)
+            turn = np.zeros(4)
+            mujoco.mju_axisAngle2Quat(turn, axis / np.linalg.norm(axis), q * np.linalg.norm(axis))
+            r = np.zeros(4)
+            mujoco.mju_mulQuat(r, r0, turn)
         elif j.kind == "prismatic":
-            r, t = r0, t + r0.apply(np.asarray(j.axis) * q)
-        else:
-            r = r0
-        return t, r.as_quat()
+            t = t + _rotate(r0, np.asarray(j.axis, dtype=float) * q)
+        return t, np.roll(r, -1)  # x, y, z, w
+
+
+def _rotate(quat: object, v: object) -> np.ndarray:
+    """``v`` rotated by the unit quaternion ``quat`` (w, x, y, z), with MuJoCo's own
+    routine (scipy's Rotation cost its import, a second of ``rgw urdf``'s start)."""
+    out = np.zeros(3)
+    mujoco.mju_rotVecQuat(out, np.asarray(v, dtype=float), np.asarray(quat, dtype=float))
+    return out
+
+
+def _rpy(quat: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """URDF's roll, pitch, yaw (fixed axes x, y, z) of a quaternion (w, x, y, z)."""
+    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
+    sp = 2.0 * (w * y - z * x)
+    if abs(sp) >= 1.0 - 1e-12:  # pitch at +-90 deg: roll and yaw share one axis
+        return 0.0, math.copysign(math.pi / 2, sp), -2.0 * math.atan2(x, w) * math.copysign(1, sp)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, math.asin(sp), yaw
 
 
 def _origin(xyz: tuple[float, ...], quat: tuple[float, float, float, float]) -> str:
-    rpy = Rotation.from_quat(quat, scalar_first=True).as_euler("xyz")
+    rpy = _rpy(quat)
     return (
         f'<origin xyz="{" ".join(f"{v:.9g}" for v in xyz)}" '
         f'rpy="{" ".join(f"{v:.9g}" for v in rpy)}"/>'
