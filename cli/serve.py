@@ -25,7 +25,7 @@ from .common import (
     locator,
     plain,
 )
-from .exitcodes import CANNOT_SERVE, OK, USAGE, CliError
+from .exitcodes import CANNOT_SERVE, FAILED, OK, USAGE, CliError
 
 SERVE_EXAMPLES = f"""
 rgw serve                       # the gateway on {DEFAULT_ENDPOINT}, no robot
