@@ -56,6 +56,7 @@ def test_pub_that_the_gateway_accepts_exits_zero(sim: tuple[str, ...]) -> None:
     assert out.stderr == ""
 
 
+@pytest.mark.slow  # starts processes
 def test_pub_refused_by_a_read_only_gateway(tmp_path: Path) -> None:
     # the gateway serves the topic but refuses every command: its _gateway/events record
     # is the only answer a topic has, and `rgw pub` waits a moment for it
@@ -83,12 +84,14 @@ def test_pub_refused_by_a_read_only_gateway(tmp_path: Path) -> None:
 # --- each outcome said once, in plain words ------------------------------------------------
 
 
+@pytest.mark.slow  # starts processes
 def test_a_refusal_has_one_prefix() -> None:
     out = rgw("schema")
     assert out.returncode == exitcodes.USAGE
     assert out.stderr.startswith("rgw schema: give") and out.stderr.count("rgw schema:") == 1
 
 
+@pytest.mark.slow  # starts processes
 def test_a_bad_message_is_refused_in_plain_words() -> None:
     out = rgw("pub", "/control/cmd_vel", '{linear: {x: "fast"}}')
     assert out.returncode == exitcodes.USAGE
@@ -127,6 +130,7 @@ def test_a_call_that_fails_is_said_once_on_a_terminal(sim: tuple[str, ...]) -> N
     assert text.count("no map named 'nosuchmap'") == 1, text
 
 
+@pytest.mark.slow  # starts processes
 def test_viewer_without_a_display_is_cannot_serve() -> None:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     out = subprocess_rgw(
@@ -157,6 +161,7 @@ def _empty_recording(path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow  # starts processes
 @pytest.mark.parametrize(
     "before",
     [["--step"], ["--topics", "/feedback/joint", "/feedback/odom"]],

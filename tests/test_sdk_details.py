@@ -49,6 +49,7 @@ ASYNC = """
 """
 
 
+@pytest.mark.slow  # starts processes
 @pytest.mark.parametrize("script", [SYNC, ASYNC], ids=["sync", "async"])
 def test_a_script_that_never_closes_exits(gateway: Gateway, port: int, script: str) -> None:
     # Zenoh's callback threads are not daemons: before the SDK closed its sessions at
@@ -196,6 +197,7 @@ def test_sync_reads_of_an_absent_part_say_so_at_once(robot: Robot) -> None:
     assert not issubclass(EndpointUnavailable, StaleState)
 
 
+@pytest.mark.slow  # starts processes
 def test_a_folder_named_schemas_in_the_working_directory(tmp_path: Path) -> None:
     # `rgw schema --all --out schemas` makes one; Python looks in the working directory
     # (for -c; a script's own folder otherwise) first, and with the editable install the
@@ -234,6 +236,7 @@ def test_the_typed_overloads_are_the_catalogs() -> None:
             assert block == wanted, f"{name} {method}: run python -m gateway.client.typed"
 
 
+@pytest.mark.slow  # starts processes
 def test_mypy_knows_what_each_name_returns(tmp_path: Path) -> None:
     # the typed example's assert_type lines hold; a wrong use is an error naming the type
     # (both calls returned Any before, so mypy passed anything)
