@@ -42,6 +42,7 @@ def test_plain_zenoh(tmp_path: Path) -> None:
     assert "result: status 4" in out
 
 
+@pytest.mark.slow  # starts a gateway
 def test_plain_zenoh_without_msgpack(tmp_path: Path) -> None:
     # the base install (`pip install -e .`) has no msgpack: the example runs in JSON
     # (it failed with ModuleNotFoundError before); msgpack made unimportable here
