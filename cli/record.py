@@ -354,8 +354,19 @@ def cmd_play(args: argparse.Namespace) -> int:
         with progress:
             task = progress.add_task("play", total=max(info.duration, 1e-9), msgs=0)
 
+            piped = args.step is None and not console.is_terminal
+            next_line = [time.monotonic() + 1.0]
+
             def on_progress(st: Any) -> None:
                 progress.update(task, completed=st.position, msgs=st.messages)
+                if piped and time.monotonic() >= next_line[0]:  # a pipe or a log: a line
+                    next_line[0] = time.monotonic() + PIPE_PROGRESS  # now and then
+                    print(
+                        f"playing: {st.position:.1f} of {info.duration:.1f} s of the "
+                        f"recording, {st.messages:,} messages",
+                        file=sys.stderr,
+                        flush=True,
+                    )
 
             player.on_progress = on_progress
             stats = player.run(stop)

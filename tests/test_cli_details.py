@@ -221,6 +221,10 @@ def test_record_in_a_pipe_says_robot_time_and_progress(
     assert any(ln.startswith("recording: ") and "of 2 s of robot time" in ln for ln in lines)
     last = next(ln for ln in lines if ln.startswith("recorded "))
     assert re.search(r"[\d.]+ of 2 s of robot time in \d+ s", last), last
+    # played back in a pipe: progress lines too (into the namespace 'replay')
+    out = rgw("play", str(tmp_path / "r.mcap"), *sim)
+    assert out.returncode == exitcodes.OK, out.stderr
+    assert re.search(r"^playing: [\d.]+ of [\d.]+ s of the recording", out.stderr, re.M), out.stderr
 
 
 def test_what_was_lost_is_counted_per_topic() -> None:
