@@ -9,7 +9,7 @@ run at once (one ROS goal each). When the robot's action server leaves the graph
 a goal runs, the goal ends ABORTED at once with the reason (the robot will never send
 that result), rather than waiting for ever.
 
-``settle(result)`` runs before a goal ends: the robot's result and its state topics come
+``settle(goal, result)`` runs before a goal ends: the robot's result and its state topics come
 by different ways (a DDS topic, the action's result service), so the backend may wait
 there for the state that says the same (MoveRobot: ``latest_finished_id``).
 """
@@ -79,7 +79,7 @@ class RobotAction:
         graph: Graph,
         e: Endpoint,
         ros_name: str,
-        settle: Callable[[msgspec.Struct], None] | None = None,
+        settle: Callable[[msgspec.Struct, msgspec.Struct], None] | None = None,
     ) -> None:
         self.graph, self.name, self.ros_name = graph, e.name, ros_name
         self._settle = settle
@@ -163,7 +163,7 @@ class RobotAction:
             self._read_result(response.result), self.act.Result
         )
         if self._settle is not None:
-            self._settle(result)
+            self._settle(goal.goal, result)
         if response.status == GoalStatus.STATUS_SUCCEEDED:
             return result
         if response.status == GoalStatus.STATUS_CANCELED:

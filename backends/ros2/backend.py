@@ -161,13 +161,15 @@ class Ros2Backend(Backend):
             self._finished_id = max(self._finished_id, int(msg.latest_finished_id))
             self._finished_cv.notify_all()
 
-    def _finished(self, result: msgspec.Struct) -> None:
+    def _finished(self, goal: msgspec.Struct, result: msgspec.Struct) -> None:
         """A motion's result comes back: wait (at most ``SETTLE_S``) until the robot's
         server state relayed here says it finished too, so that a client reading the
         state after the result sees the motion finished, as from the simulator."""
         rid = int(getattr(result, "request_id", 0))
         if rid <= 0 or not getattr(result, "success", False):
             return
+        if str(getattr(goal, "type", "")).startswith("Start"):
+            return  # a stream's result says it is open: it finishes later, with frames
         with self._finished_cv:
             self._finished_cv.wait_for(lambda: self._finished_id >= rid, SETTLE_S)
 

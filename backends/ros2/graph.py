@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -30,6 +31,10 @@ log = logging.getLogger("robot_gateway.ros2_backend")
 
 #: Seconds between two looks at the graph.
 PERIOD = 0.1
+#: Seconds after a node came or went during which every look probes every endpoint.
+SETTLE_S = 5.0
+#: Seconds between two probes of every endpoint otherwise.
+FULL_PERIOD = 1.0
 
 #: Is the other end of an endpoint there: a bool, or the names of the nodes that are
 Probe = Callable[[], "bool | frozenset[str]"]
@@ -78,6 +83,7 @@ class Graph:
         self._tasks: list[Callable[[], None]] = []
         self.nodes: frozenset[str] = frozenset()
         self._looked = False
+        self._changed_at = self._probed_at = 0.0
         self._nodes_of: dict[str, frozenset[str]] = {}
         self.on_change: OnChange | None = None
         self.executor = MultiThreadedExecutor(num_threads=threads, context=self.context)
@@ -127,6 +133,8 @@ class Graph:
             except ExternalShutdownException:
                 return
             except Exception:  # one callback's failure must not end the node
+                if self._stop.is_set():
+                    return  # closing: rclpy's handles go away under the executor
                 log.exception("a ROS callback failed")
 
     def _watch(self) -> None:
@@ -144,6 +152,17 @@ class Graph:
         nodes = frozenset(f"{ns.rstrip('/')}/{n}" for n, ns in names) - {self.own}
         gone, came = self.nodes - nodes, nodes - self.nodes
         self.nodes = nodes
+        now_s = time.monotonic()
+        if gone or came:
+            self._changed_at = now_s
+        # every endpoint's probe costs a graph query (about 60 of them): at each look
+        # while the nodes changed lately (endpoints are discovered after their node),
+        # else once a second (an endpoint that comes or goes with its node unchanged)
+        if now_s - self._changed_at > SETTLE_S and now_s - self._probed_at < FULL_PERIOD:
+            for task in self._tasks:
+                task()
+            return
+        self._probed_at = now_s
         changes = []
         with self._lock:
             probes = list(self._probes.items())

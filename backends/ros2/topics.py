@@ -15,11 +15,13 @@ Both are available while their other end is discovered on the graph.
 
 from __future__ import annotations
 
+import copy
 import logging
 import threading
 from typing import Any
 
 import msgspec
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 
 from gateway.provider import Hub, Unavailable
 from gateway.ros2.bridge import qos_for
@@ -30,6 +32,9 @@ from .graph import Graph
 
 log = logging.getLogger("robot_gateway.ros2_backend")
 
+#: Messages a robot topic's subscription keeps while this process is busy.
+QUEUE = 100
+
 
 class RobotTopic:
     """One topic the robot publishes, relayed to the gateway as it comes."""
@@ -37,7 +42,11 @@ class RobotTopic:
     def __init__(self, graph: Graph, hub: Hub, e: Endpoint, ros_name: str) -> None:
         self.graph, self.hub, self.name, self.ros_name = graph, hub, e.name, ros_name
         self.cls = ros_class(e.type)
-        self.qos = qos_for(e.qos)
+        # the robot's reliability and durability, a deeper queue here: a stall of this
+        # process is then a delay, not a drop (the history depth is the reader's own)
+        self.qos = copy.copy(qos_for(e.qos))
+        self.qos.depth = max(self.qos.depth, QUEUE)
+        self._group = MutuallyExclusiveCallbackGroup()  # in order, beside the other topics
         self.lazy = e.qos == "image"
         self.received = 0
         self.failed = 0
@@ -68,7 +77,7 @@ class RobotTopic:
 
     def _subscribe(self) -> None:
         self._sub = self.graph.node.create_subscription(
-            self.cls, self.ros_name, self._on_message, self.qos
+            self.cls, self.ros_name, self._on_message, self.qos, callback_group=self._group
         )
 
     def update(self) -> None:

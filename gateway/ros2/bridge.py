@@ -42,7 +42,7 @@ from typing import Any
 import msgspec
 import rclpy
 from rclpy.action.server import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node as RosNode
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -213,8 +213,15 @@ class Bridge:
             zpub.put_bytes(encode(convert(msg)))
 
         self._keep.append(
+            # a group of its own: one command at a time, in order (the reentrant group
+            # ran a topic's messages on several threads at once: a stream's last frames
+            # or a zero cmd_vel overtaken by the ones before them)
             self.node.create_subscription(
-                cls, self.ros_name(name), on_ros, qos, callback_group=self.group
+                cls,
+                self.ros_name(name),
+                on_ros,
+                qos,
+                callback_group=MutuallyExclusiveCallbackGroup(),
             )
         )
 

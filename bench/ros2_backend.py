@@ -1,0 +1,139 @@
+"""The gateway in front of a ROS 2 robot (``rgw serve --backend ros2``) against the
+robot's own Zenoh, in one run, on the stand-in robot.
+
+    python bench/ros2_backend.py [--seconds 20] [--calls 100]
+
+The stand-in is ``rgw sim --names plain`` with ``rgw ros2-bridge`` on a ROS domain of
+this run's own; the front gateway runs on the same domain, on another Zenoh port. This
+process is a Zenoh client of both at once and receives each message twice: once from
+the stand-in's own Zenoh, once through the hop (bridge, DDS, the front gateway's rclpy
+node, its Zenoh). Both copies carry the same ``header.stamp`` (the simulator's), so the
+difference of their arrival times on this process's one clock is what the hop adds,
+message by message, with no clock shared across processes needed:
+
+* ``/feedback/joint`` (JointState, 20 joints, 200 Hz): added latency (median, p90, p99)
+  and how many of the stand-in's messages came through;
+* ``/camera/left_eye`` (640x480 rgb8 at 15 Hz): the rate through the hop and its added
+  latency;
+* a service round trip, ``/map_manager/get_map_name``, direct and through the hop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import msgspec
+import numpy as np
+
+from bench.common import machine
+from gateway.client import connect
+from tests.standin import StandIn
+
+
+class Arrivals:
+    """Arrival times by stamp, for one topic on one gateway."""
+
+    def __init__(self) -> None:
+        self.at: dict[tuple[int, int], float] = {}
+        self.lock = threading.Lock()
+
+    def on(self, sample: object) -> None:
+        t = time.perf_counter()
+        body = sample.payload.to_bytes()  # type: ignore[attr-defined]
+        st = msgspec.msgpack.decode(body)["header"]["stamp"]
+        with self.lock:
+            self.at[(st["sec"], st["nanosec"])] = t
+
+
+def added(direct: Arrivals, hop: Arrivals) -> tuple[np.ndarray, int, int]:
+    with direct.lock, hop.lock:
+        both = [k for k in direct.at if k in hop.at]
+        d = np.array([hop.at[k] - direct.at[k] for k in both]) * 1e3
+        return d, len(direct.at), len(both)
+
+
+def pct(a: np.ndarray) -> str:
+    if not len(a):
+        return "no samples"
+    p50, p90, p99 = np.percentile(a, [50, 90, 99])
+    return f"median {p50:.2f} ms, p90 {p90:.2f} ms, p99 {p99:.2f} ms"
+
+
+def watch(sim: object, front: object, key: str, seconds: float) -> tuple[Arrivals, Arrivals]:
+    direct, hop = Arrivals(), Arrivals()
+    subs = [
+        sim.node.session.declare_subscriber(key, direct.on),  # type: ignore[attr-defined]
+        front.node.session.declare_subscriber(key, hop.on),  # type: ignore[attr-defined]
+    ]
+    time.sleep(2.0)  # both flowing (a camera starts rendering when watched)
+    with direct.lock, hop.lock:
+        direct.at.clear()
+        hop.at.clear()
+    time.sleep(seconds)
+    for s in subs:
+        s.undeclare()
+    time.sleep(0.5)  # the hop's last messages
+    return direct, hop
+
+
+def round_trips(robot: object, n: int) -> np.ndarray:
+    out = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        robot.call("/map_manager/get_map_name")  # type: ignore[attr-defined]
+        out.append((time.perf_counter() - t0) * 1e3)
+    return np.array(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--calls", type=int, default=100)
+    ap.add_argument("--domain", type=int, default=60 + os.getpid() % 10)
+    a = ap.parse_args()
+    with tempfile.TemporaryDirectory() as folder:
+        st = StandIn(Path(folder), a.domain)
+        try:
+            st.start()
+            with connect(st.sim.locator) as sim, connect(st.front_locator, wait=60) as front:
+                front.next("/feedback/joint", timeout=60)
+                load0 = os.getloadavg()
+                jd, jh = watch(sim, front, "feedback/joint", a.seconds)
+                cd, ch = watch(sim, front, "camera/left_eye", a.seconds)
+                rt_direct = round_trips(sim, a.calls)
+                rt_hop = round_trips(front, a.calls)
+                load1 = os.getloadavg()
+        finally:
+            logs = st.stop()
+    j_lat, j_n, j_both = added(jd, jh)
+    c_lat, c_n, c_both = added(cd, ch)
+    print(f"# ros2 backend: {machine()}, load average {load0[0]:.1f} -> {load1[0]:.1f}")
+    print(
+        f"- /feedback/joint through the hop: {len(jh.at) / a.seconds:.1f} Hz "
+        f"(direct {j_n / a.seconds:.1f} Hz), {j_both}/{j_n} of the direct messages came "
+        f"through; added latency {pct(j_lat)}"
+    )
+    print(
+        f"- /camera/left_eye 640x480 through the hop: {len(ch.at) / a.seconds:.1f} Hz "
+        f"(direct {c_n / a.seconds:.1f} Hz), {c_both}/{c_n} came through; added latency "
+        f"{pct(c_lat)}"
+    )
+    print(
+        f"- /map_manager/get_map_name round trip ({a.calls} calls): direct "
+        f"{pct(rt_direct)}; through the hop {pct(rt_hop)}"
+    )
+    for name in ("front", "bridge"):
+        if "Traceback" in logs.get(name, ""):
+            print(f"- {name} log has a traceback:\n{logs[name][-2000:]}")
+
+
+if __name__ == "__main__":
+    main()
