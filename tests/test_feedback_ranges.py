@@ -65,8 +65,8 @@ def test_feedback_stays_in_range_when_driven_hard(hard: tuple[SimBackend, Robot]
             # acceleration as an external torque on ANKLE)
             drive(b, robot, 2.0, "/control/cmd_vel", {})
         assert b.controller.status != "Error", b.controller.error
-        full = {"position": [math.pi / 2, -math.pi / 2, 0.0, 0.0], "speed": [1.0, -1.0, 1, -1]}
-        drive(b, robot, 1.5, "/control/omni_chassis", full)
+        # the hands and the gripper before the spin below: a spin at full wheel speed
+        # may shake the torso into a protective stop, which holds them too (issue 22)
         for v in (100, -100, 100):
             robot.publish(
                 "/control/hand/left", {"name": list(HAND_JOINTS), "mode": 1, "value": [v] * 6}
@@ -75,6 +75,8 @@ def test_feedback_stays_in_range_when_driven_hard(hard: tuple[SimBackend, Robot]
         for p in (100, 0):
             robot.publish("/control/gripper/right", {"position": [p]})
             sim_wait(b, 1.0)
+        full = {"position": [math.pi / 2, -math.pi / 2, 0.0, 0.0], "speed": [1.0, -1.0, 1, -1]}
+        drive(b, robot, 1.5, "/control/omni_chassis", full)
     finally:
         for s in subs:
             s.close()

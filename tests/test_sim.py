@@ -140,18 +140,26 @@ def test_limits_and_speed_ratio(bot: tuple[SimBackend, Robot]) -> None:
     target[[0, 1, 2]] = [0.2, -0.3, 0.2]
     target = np.clip(target, LIMITS.lower + 0.05, LIMITS.upper - 0.05)
     with recording(backend, lambda r: (r.time, r.read()[2].copy())) as rec:
-        t0 = backend.robot.time
         assert move(robot, "MoveJoint", "WholeBody", target.tolist()).success
-        fast = backend.robot.time - t0
     qd = np.array([s[1] for s in rec.samples])
     assert np.all(np.abs(qd) <= LIMITS.velocity * 1.05)
     acc = np.diff(qd, axis=0) / backend.robot.dt
     assert np.all(np.abs(acc) <= LIMITS.acceleration * 1.3)
+    fast = moving_for(rec.samples)
     assert prop(robot, "SpeedRatio", "0.1").success
-    t0 = backend.robot.time
-    assert move(robot, "MoveJoint", "WholeBody", HOME_Q.tolist()).success
-    slow = backend.robot.time - t0
+    with recording(backend, lambda r: (r.time, r.read()[2].copy())) as rec:
+        assert move(robot, "MoveJoint", "WholeBody", HOME_Q.tolist()).success
+    slow = moving_for(rec.samples)
     assert 8.0 < slow / fast < 12.0
+
+
+def moving_for(samples: list[tuple[float, np.ndarray]]) -> float:
+    """How long the joints moved, in the robot's time: from the first cycle with a joint
+    faster than 1 mrad/s to the last (the goal's round trip, which a loaded machine
+    stretches in robot time at speed 0, is not the motion's)."""
+    t = [ti for ti, qd in samples if np.max(np.abs(qd)) > 1e-3]
+    assert t, "nothing moved"
+    return t[-1] - t[0]
 
 
 def test_queue_order_and_ids(bot: tuple[SimBackend, Robot]) -> None:

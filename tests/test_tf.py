@@ -109,6 +109,6 @@ def test_sim_viewer_without_a_display_says_so() -> None:
         timeout=60,
         env=env,
     )
-    assert out.returncode == 2
+    assert out.returncode == 8  # cannot serve (issue 26: it was 2, usage)
     assert "--viewer needs a display" in out.stderr and "rgw view" in out.stderr
     assert "Traceback" not in out.stderr
