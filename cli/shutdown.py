@@ -21,7 +21,10 @@ import threading
 from types import FrameType
 from typing import Final
 
-GRACE_S: Final = 3.0
+#: A clean close with the cameras' renderer took over 3 s on a busy 2-core machine (and
+#: was cut short, its shared memory left behind); the issue's bound is 5 s in all, and the
+#: last second is for killing the children that did not leave
+GRACE_S: Final = 4.0
 
 
 class Shutdown:

@@ -182,7 +182,7 @@ def test_echo_hz(gateway: Gateway, port: int) -> None:
                 break
     finally:
         proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=10)
+        proc.communicate(timeout=30)
     rate = float(rate_line.split(":")[1])
     assert 0.5 < rate < 2.0  # the supervisor publishes at 1 Hz
 

@@ -54,6 +54,17 @@ MOVE = "/control/move_robot"
 SLOW_TORSO = {"type": "MoveJoint", "motion_group": "Torso", "target": [0.25, -0.5, 0.25]}
 HOME_TORSO = {"type": "MoveJoint", "motion_group": "Torso", "target": [0.0, 0.0, 0.0]}
 
+
+def slow_from_home(robot: Robot) -> None:
+    """The torso at home, then SpeedRatio 0.05: SLOW_TORSO is a motion of several seconds
+    whatever an earlier test left (one that failed may have left the torso at its
+    target, and the next goal there would end at once)."""
+    robot.stop()
+    assert prop(robot, "SpeedRatio", "1").success
+    assert robot.action(MOVE, HOME_TORSO, timeout=60).result.success
+    prop(robot, "SpeedRatio", "0.05")
+
+
 # --- parity ---------------------------------------------------------------------------
 
 PAIRS = [
@@ -186,7 +197,7 @@ def _final(statuses: Subscription, goal_id: str, timeout: float = 10.0) -> int:
 
 
 def test_ctrl_c_in_a_sync_action_cancels_the_goal(robot: Robot, sim: Any) -> None:
-    prop(robot, "SpeedRatio", "0.05")  # a motion of several seconds
+    slow_from_home(robot)  # a motion of several seconds
     statuses = _statuses(robot)
     script = textwrap.dedent(f"""
         import sys
@@ -218,7 +229,7 @@ def test_ctrl_c_in_a_sync_action_cancels_the_goal(robot: Robot, sim: Any) -> Non
 
 
 def test_cancelling_the_awaiting_task_cancels_the_goal(robot: Robot, sim: Any) -> None:
-    prop(robot, "SpeedRatio", "0.05")
+    slow_from_home(robot)
     statuses = _statuses(robot)
 
     async def main() -> str:
@@ -236,7 +247,7 @@ def test_cancelling_the_awaiting_task_cancels_the_goal(robot: Robot, sim: Any) -
 
 
 def test_leaving_a_goal_handle_cancels_it(robot: Robot) -> None:
-    prop(robot, "SpeedRatio", "0.05")
+    slow_from_home(robot)
     with robot.send_goal(MOVE, SLOW_TORSO) as g:
         assert wait_until(lambda: g.status == S.STATUS_EXECUTING, 10)
     assert g.result(timeout=10).status == S.STATUS_CANCELED

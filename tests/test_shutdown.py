@@ -12,6 +12,7 @@ import pytest
 from bench.shutdown import LIMIT_S, one
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("delay", [0.0, 0.3, 1.0])
 def test_a_group_sigint_during_the_start_up_stops_everything_within_5_s(delay: float) -> None:
@@ -21,6 +22,7 @@ def test_a_group_sigint_during_the_start_up_stops_everything_within_5_s(delay: f
     assert "Traceback" not in o.log, o.log
 
 
+@pytest.mark.slow
 def test_an_estimators_process_that_dies_while_starting_is_reported_at_once() -> None:
     """Killed in the middle of its imports, the child is reported as such within
     seconds (it was waited for 60 s before), and the error names its exit code."""
@@ -46,11 +48,15 @@ def test_an_estimators_process_that_dies_while_starting_is_reported_at_once() ->
     t.start()
     me = psutil.Process()
     child = None
+
+    def worker(c: psutil.Process) -> bool:
+        try:
+            return "backends.navstack.worker" in " ".join(c.cmdline())
+        except psutil.Error:  # another test's child of this process, gone or a zombie
+            return False
+
     while child is None and time.monotonic() - t0 < 30:
-        child = next(
-            (c for c in me.children() if "backends.navstack.worker" in " ".join(c.cmdline())),
-            None,
-        )
+        child = next((c for c in me.children() if worker(c)), None)
         time.sleep(0.005)
     assert child is not None
     os.kill(child.pid, signal.SIGKILL)  # the child this test's EngineProcess started
