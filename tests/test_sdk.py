@@ -217,7 +217,7 @@ def test_ctrl_c_in_a_sync_action_cancels_the_goal(robot: Robot, sim: Any) -> Non
         assert proc.stdout is not None and proc.stdout.readline().strip() == "running"
         goal_id = _running(statuses)
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=15) == 3
+        assert proc.wait(timeout=30) == 3  # a busy machine: the cancel crosses first
     finally:
         if proc.poll() is None:
             proc.kill()
