@@ -209,3 +209,13 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
         terminalreporter.section("fast tier over budget: mark these @pytest.mark.slow")
         for nodeid, seconds in sorted(_over_budget, key=lambda x: -x[1]):
             terminalreporter.write_line(f"{seconds:6.2f}s {nodeid}")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # A run started in the background of a non-interactive shell (`cmd &`) inherits
+    # SIGINT ignored, and so would every process the tests start: the tests that Ctrl-C
+    # a client or a gateway then wait for an exit that never comes
+    import signal
+
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
