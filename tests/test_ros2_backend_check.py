@@ -97,7 +97,8 @@ def test_rgw_check_passes_the_same_checks_on_the_front_gateway(standin: StandIn)
     }
     assert worse.keys() <= EXPECTED_DIFFER.keys(), worse
     failed = {n for n, st in status["front"].items() if st == "fail"}
-    assert failed <= {n for n, st in status["sim"].items() if st == "fail"}
+    # (a tolerated difference may fail here and pass there: it is listed above)
+    assert failed - EXPECTED_DIFFER.keys() <= {n for n, st in status["sim"].items() if st == "fail"}
     assert not any(n.startswith(("wholebody.", "base.", "joints.", "hands.")) for n in failed)
     print(f"rgw check through the front gateway: {len(status['front'])} checks, failed {failed}")
     assert reports["front"]["backend"] == "ros2" and reports["sim"]["backend"] == "mujoco"
