@@ -49,8 +49,9 @@ def info_answers(session: zenoh.Session) -> bool:
     return any(r.ok is not None for r in session.get("_gateway/info", timeout=0.5))
 
 
-def one(delay: float, *extra: str, start_timeout: float = 120.0) -> Outcome:
-    """One start, one group SIGINT ``delay`` s after info answers."""
+def one(delay: float, *extra: str, start_timeout: float = 120.0, after_child: str = "") -> Outcome:
+    """One start, one group SIGINT ``delay`` s after info answers (and, with
+    ``after_child``, after a child whose command line holds it has appeared)."""
     port = free_port()
     with tempfile.TemporaryDirectory() as state:
         log_path = Path(state) / "gateway.log"
@@ -93,8 +94,12 @@ def one(delay: float, *extra: str, start_timeout: float = 120.0) -> Outcome:
                         raise RuntimeError(f"no info: {log_path.read_text()[-2000:]}")
             finally:
                 session.close()
-            t_sig = time.monotonic() + delay
             me = psutil.Process(proc.pid)
+            while after_child and not any(after_child in _cmdline(c) for c in me.children()):
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError(f"no {after_child}: {log_path.read_text()[-2000:]}")
+                time.sleep(0.005)
+            t_sig = time.monotonic() + delay
             while time.monotonic() < t_sig:  # note the children as they appear
                 seen.update(c.pid for c in me.children(recursive=True))
                 time.sleep(0.01)
@@ -118,6 +123,13 @@ def one(delay: float, *extra: str, start_timeout: float = 120.0) -> Outcome:
                 if psutil.pid_exists(pid) and _running(pid):
                     os.kill(pid, signal.SIGKILL)
             proc.wait(timeout=10)
+
+
+def _cmdline(p: psutil.Process) -> str:
+    try:
+        return " ".join(p.cmdline())
+    except psutil.Error:  # gone, or a zombie
+        return ""
 
 
 def _running(pid: int) -> bool:

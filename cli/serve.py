@@ -400,6 +400,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     names: Profile = args.names or ("sim" if backend.clock == "sim" else "plain")
     import zenoh
 
+    from gateway import children
     from gateway.server import Gateway
     from gateway.transport.config import ConfigFileError
 
@@ -415,6 +416,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
             state_dir=state_dir(args, backend.name),
             read_only=args.read_only,
         )
+    except children.Stopped:  # a signal during the start-up; what started is closed
+        return OK
     except ConfigFileError as e:
         raise CliError(f"--zenoh-config: {e}", CANNOT_SERVE) from None
     except zenoh.ZError as e:
@@ -429,6 +432,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
     except CliError:
         gw.close()
         raise
+    if stop.is_set():  # a signal while the cameras started
+        gw.close()
+        return OK
     viewer = None
     if getattr(args, "viewer", False):
         from backends.sim.viewer import Viewer

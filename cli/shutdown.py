@@ -45,7 +45,10 @@ class Shutdown:
     def _on_signal(self, signum: int, _frame: FrameType | None) -> None:
         if self.stop.is_set():
             return
+        from gateway import children
+
         self.stop.set()
+        children.stopping.set()  # a start-up waiting on a child gives up
         t = threading.Timer(self.grace, self._exit_now, args=(signum,))
         t.daemon = True
         t.start()

@@ -10,6 +10,23 @@ import subprocess
 import threading
 from typing import Any
 
+#: Set once the process is stopping (SIGINT/SIGTERM, cli/shutdown.py): a start-up step
+#: that waits for a child gives up (:func:`check_stopping`) instead of finishing a start
+#: that the close would only undo, which on a loaded 2-core machine took longer than the
+#: whole shutdown grace (the estimators' imports, 3-4 s)
+stopping = threading.Event()
+
+
+class Stopped(Exception):
+    """The process is stopping: the start-up gave up (what it had started is closed)."""
+
+
+def check_stopping(what: str) -> None:
+    """Raise :class:`Stopped` if the process is stopping; ``what`` names the step."""
+    if stopping.is_set():
+        raise Stopped(f"stopping: {what} not started")
+
+
 _lock = threading.Lock()
 _procs: list[subprocess.Popen[Any]] = []
 

@@ -113,6 +113,11 @@ class Provider:
         published on change, or its rate is not known. None by default."""
         return {}
 
+    def closing(self) -> None:
+        """The gateway is about to stop every provider (in reverse order of start): ask
+        what ends slowly to begin ending now (a child process's exit), so that it runs
+        beside the other providers' stops and not after them. Nothing by default."""
+
     def stop(self) -> None:
         pass
 

@@ -40,6 +40,7 @@ from schemas import (
 from schemas.catalog import READ_ONLY_SERVICES, Profile
 from schemas.protocol import SimReply
 
+from . import children
 from .provider import Backend, Provider, Unavailable
 from .supervisor import NodeHost, Supervisor
 from .tf import TF, TfPublisher
@@ -293,6 +294,7 @@ class Gateway:
 
     def _start_providers(self) -> None:
         for p in self.providers:
+            children.check_stopping(type(p).__name__)
             p.start(self)
 
     # --- info -----------------------------------------------------------------------
@@ -348,6 +350,11 @@ class Gateway:
         if self._closed.is_set():
             return
         self._closed.set()
+        for p in self.providers:
+            try:
+                p.closing()
+            except Exception:
+                log.exception("closing %s failed", type(p).__name__)
         for p in reversed(self.providers):
             try:
                 p.stop()

@@ -42,6 +42,7 @@ from schemas import (
     SystemStatus,
 )
 
+from . import children
 from .provider import GoalHandle, Hub, Provider
 
 log = logging.getLogger("robot_gateway.supervisor")
@@ -163,7 +164,10 @@ class Supervisor(Provider):
                 try:
                     assert self.nodes is not None
                     log.info("start-up: %s", self.nodes.start_node(n, SYSTEM_MODES[self.current]))
-                except Exception:
+                except Exception as e:
+                    if self._stop.is_set() or children.stopping.is_set():
+                        log.info("start-up: %s not started: the gateway is stopping (%s)", n, e)
+                        break
                     log.exception("starting %s at start-up failed", n)
         while not self._stop.is_set():
             self.hub.publish(STATUS, self.status())

@@ -80,6 +80,7 @@ def test_a_flood_of_vanishing_tokens_logs_a_few_lines_and_a_count(
 
 
 @pytest.mark.parametrize("gateway", [True], indirect=True)
+@pytest.mark.slow
 def test_a_read_only_gateway_ignores_dead_man_tokens(gateway: tuple[Gateway, int]) -> None:
     _, port = gateway
     peer = Peer(port)

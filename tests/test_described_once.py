@@ -14,6 +14,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pytest
 
 from backends.navstack import costmap, relative_motion, scan
 from backends.plugins import END_EFFECTOR
@@ -62,6 +63,7 @@ def sources() -> list[Path]:
     return sorted(files)
 
 
+@pytest.mark.slow
 def test_no_geometric_literal_of_the_robot_outside_its_description() -> None:
     found = []
     for path in sources():

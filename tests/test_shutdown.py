@@ -23,6 +23,19 @@ def test_a_group_sigint_during_the_start_up_stops_everything_within_5_s(delay: f
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_a_sigint_while_the_cameras_start_ends_cleanly() -> None:
+    """A SIGINT as the cameras' renderer starts (3-4 s of imports on a busy machine,
+    during which it reads nothing): the gateway ends it at once and exits 0, where it
+    waited for it and was cut short by its grace (its shared memory left behind)."""
+    o = one(0.0, after_child="backends.sim.cameras.process")
+    assert not o.stragglers, f"left running: {o.stragglers}\n{o.log}"
+    assert o.code == 0 and "not stopped" not in o.log, o.log
+    assert o.exit_s < LIMIT_S, f"{o.exit_s:.2f} s\n{o.log}"
+    assert "Traceback" not in o.log and "leaked" not in o.log, o.log
+
+
+@pytest.mark.slow
 def test_an_estimators_process_that_dies_while_starting_is_reported_at_once() -> None:
     """Killed in the middle of its imports, the child is reported as such within
     seconds (it was waited for 60 s before), and the error names its exit code."""

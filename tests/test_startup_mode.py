@@ -8,6 +8,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from gateway.client import connect
 from gateway.provider import NullBackend
 from gateway.server import Gateway
@@ -34,6 +36,7 @@ def startup_of(backend: NullBackend, state: Path) -> int:
         gw.close()
 
 
+@pytest.mark.slow
 def test_a_new_state_directory_begins_with_the_backends_mode(tmp_path: Path) -> None:
     assert startup_of(Wants(4), tmp_path) == 4
     # the supervisor wrote it, and it is the file that counts from now on

@@ -160,6 +160,7 @@ class NavStack(MapOps, Provider):
 
     def stop(self) -> None:
         self._stop.set()
+        self._started.set()  # a start_node still waiting for the engine gives up now
         self._q.put(("", None))
         self._map_changed.set()
         for t in self._threads:
@@ -168,7 +169,7 @@ class NavStack(MapOps, Provider):
             self.engine.close()
 
     def _engine(self) -> EngineProcess:
-        if not self._started.wait(60) or self.engine is None:
+        if not self._started.wait(60) or self.engine is None or self._stop.is_set():
             raise NavError("the navigation stack has not started")
         return self.engine
 

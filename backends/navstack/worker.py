@@ -154,6 +154,9 @@ class EngineProcess:
         self._thread.start()
         deadline = time.monotonic() + start_timeout
         while not self._ready.wait(0.05):
+            if children.stopping.is_set():  # SIGTERM while its imports run
+                self.close()
+                children.check_stopping("the estimators' process")
             rc = self._proc.poll()
             if rc is not None:  # died while starting: said at once, not after the timeout
                 self.close()

@@ -133,6 +133,10 @@ class SimBackend(RobotCore):
             out.update(self.cameras.rates())
         return out
 
+    def closing(self) -> None:
+        if self.cameras is not None:
+            self.cameras.closing()  # its exit (a nice-10 process) runs beside the stops
+
     def stop(self) -> None:
         super().stop()  # the loop first: it feeds the cameras
         if self.cameras is not None:

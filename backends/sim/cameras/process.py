@@ -20,8 +20,10 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
 import sys
 import threading
+from types import FrameType
 
 import msgspec
 
@@ -35,7 +37,14 @@ def _answer(line: str) -> None:
     sys.stdout.flush()
 
 
+def _on_sigterm(_signum: int, _frame: FrameType | None) -> None:
+    # the gateway's stop while this still starts (SimCameras.stop): unwind through the
+    # finally blocks, so that a pool already made is released
+    raise SystemExit(0)
+
+
 def main() -> int:
+    signal.signal(signal.SIGTERM, _on_sigterm)
     logging.basicConfig(
         level=logging.INFO, format="%(asctime)s %(levelname)s rgw-cameras: %(message)s"
     )
@@ -71,4 +80,11 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # everything it holds is released (the pool, the session, the GL context): the
+    # interpreter's own teardown (MuJoCo, Zenoh, numpy) took 1-2 s more at nice 10 on a
+    # busy machine, which a stopping gateway waited out
+    os._exit(code)

@@ -65,6 +65,20 @@ def renderer_endpoints(listen: Sequence[str], connect: Sequence[str]) -> list[st
     return out
 
 
+def _renice(pid: int, nice: int) -> None:
+    """Give every thread of process ``pid`` the priority ``nice`` (Linux's priority is
+    per thread), where allowed: the renderer's low priority keeps frames from delaying
+    the loop; a closing gateway has no loop left, and at nice 10 the renderer's exit
+    took 3 s of a busy machine."""
+    try:
+        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    except OSError:
+        tids = [pid]
+    for tid in tids:
+        with contextlib.suppress(OSError):  # PermissionError: no CAP_SYS_NICE; gone
+            os.setpriority(os.PRIO_PROCESS, tid, nice)
+
+
 class SimCameras:
     """The renderer process for ``rig``, rendering the model described by ``xml``."""
 
@@ -155,6 +169,9 @@ class SimCameras:
             log.info("cameras: %s", self.describe())
             self.ready.set()
         else:
+            if self._stopping:  # stopped while it started (see stop)
+                self.ready.set()
+                return
             self.error = line.removeprefix("error ").strip() or "the renderer exited at start"
             self._fail(self.error)
             return
@@ -198,13 +215,29 @@ class SimCameras:
         if self.error is not None:
             raise CamerasUnavailable(self.error)
 
-    def stop(self) -> None:
+    def closing(self) -> None:
+        """Ask the renderer to end, without waiting (:meth:`stop` waits): EOF on its
+        stdin once it serves; SIGTERM while it still starts, since it reads its stdin
+        only when ready and its start-up (the imports, the GL context) took 3.5 s on a
+        busy machine, which a SIGTERM'd ``rgw sim`` waited out past its grace
+        (cli/shutdown.py) and was cut short. It exits through its ``finally`` either
+        way, its shared-memory pool released."""
         self._stopping = True
+        proc = self.proc
+        if proc is None or proc.poll() is not None:
+            return
+        _renice(proc.pid, os.getpriority(os.PRIO_PROCESS, 0))
+        with contextlib.suppress(OSError):
+            if not self.ready.is_set():
+                proc.terminate()
+            if proc.stdin is not None:
+                proc.stdin.close()
+
+    def stop(self) -> None:
+        self.closing()
         proc = self.proc
         if proc is not None:
             try:
-                if proc.stdin is not None:
-                    proc.stdin.close()  # the renderer exits at EOF
                 proc.wait(timeout=5)
             except (subprocess.TimeoutExpired, OSError):
                 proc.kill()
