@@ -133,3 +133,34 @@ def test_a_cached_build_unpacks_into_another_prefix(
 def test_the_cache_can_be_turned_off(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("RGW_ROS2_CACHE", "off")
     assert build.cache_dir() is None and build.cached("pkg", "ab" * 32) is None
+
+
+def test_the_cache_keeps_the_last_used_builds_of_a_package(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Each source change stored a new archive and none was ever removed (six of 2-6 MB
+    after one day of branches); a store keeps the ``KEEP`` most recently used of that
+    package, an unpack counting as a use, and leaves the other packages alone."""
+    import os
+
+    monkeypatch.setenv("RGW_ROS2_CACHE", str(tmp_path / "cache"))
+    prefix = tmp_path / "prefix"
+    f = prefix / "share" / "pkg" / "a.txt"
+    f.parent.mkdir(parents=True)
+    f.write_text("x")
+    digests = [f"{i:02x}" * 32 for i in range(build.KEEP + 2)]
+    build._store("other", "ee" * 32, prefix.resolve(), [f.resolve()])
+    for age, d in enumerate(digests):
+        build._store("pkg", d, prefix.resolve(), [f.resolve()])
+        archive = build.cached("pkg", d)
+        assert archive is not None
+        t = 1_000_000 + 1000 * age
+        os.utime(archive, (t, t))  # stored in this order, 1000 s apart
+        if d == digests[0]:
+            assert build._unpack(archive, (tmp_path / "elsewhere").resolve())  # used: newest
+    kept = {d for d in digests if build.cached("pkg", d) is not None}
+    # the first, unpacked after its store, counts as used now: the second and third go
+    assert kept == {digests[0], *digests[3:]}
+    assert build.cached("other", "ee" * 32) is not None
+    with pytest.raises(ValueError, match="keep must be >= 1"):
+        build.prune(tmp_path / "cache", "pkg", keep=0)

@@ -267,6 +267,9 @@ def install(
 # --- the cache of built packages ---------------------------------------------------------
 
 _PREFIX_FILE: Final = ".rgw-prefix"
+#: Builds kept per package: one per checkout a developer switches between (each source
+#: change makes a new archive of 2-6 MB; without a bound the cache only grew)
+KEEP: Final = 4
 
 
 def cache_dir() -> Path | None:
@@ -329,6 +332,26 @@ def _store(pkg: str, digest: str, prefix: Path, installed: list[Path]) -> None:
     except (OSError, ValueError, tarfile.TarError):
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        return
+    prune(where, pkg)
+
+
+def prune(where: Path, pkg: str, keep: int = KEEP) -> list[Path]:
+    """Remove all but the ``keep`` most recently used archives of ``pkg`` in ``where``
+    (used: stored or unpacked, by modification time); returns what was removed."""
+    if keep < 1:
+        raise ValueError(f"keep must be >= 1, got {keep}")
+    archives = []
+    for p in where.glob(f"{pkg}-*.tar"):
+        with contextlib.suppress(OSError):  # another process pruned it first
+            archives.append((p.stat().st_mtime, p))
+    archives.sort(reverse=True)
+    removed = []
+    for _, p in archives[keep:]:
+        with contextlib.suppress(OSError):
+            p.unlink()
+            removed.append(p)
+    return removed
 
 
 def _unpack(archive: Path, prefix: Path) -> bool:
@@ -362,6 +385,8 @@ def _unpack(archive: Path, prefix: Path) -> bool:
                 os.replace(tmp, target)
     except (OSError, tarfile.TarError, UnicodeDecodeError, KeyError):
         return False
+    with contextlib.suppress(OSError):
+        os.utime(archive)  # used now: the last to be pruned
     return True
 
 
