@@ -3,7 +3,8 @@ line a command says when its extra is not installed (exit status 8).
 
 The base install is the client (the SDK, the wire, the schemas and the client commands);
 ``[sim]`` adds the simulator and the controller core, ``[view]`` Foxglove, ``[record]``
-MCAP, ``[ros2]`` rclpy (pyproject.toml). A command checks its extra before it does
+MCAP, ``[ros2]`` rclpy, ``[demo]`` pyarrow and PyAV (LeRobot datasets)
+(pyproject.toml). A command checks its extra before it does
 anything (:func:`require`), and ``cli.main`` turns any import of a missing extra's module
 that slips past into the same line (:func:`missing_extra`), so no traceback reaches the
 user.
@@ -22,6 +23,7 @@ EXTRAS: Final = {
     "view": ("foxglove",),
     "record": ("mcap",),
     "ros2": ("rclpy",),
+    "demo": ("pyarrow", "av"),
 }
 #: a module's extra, by its top-level import name
 EXTRA_OF: Final = {mod: extra for extra, mods in EXTRAS.items() for mod in mods}
