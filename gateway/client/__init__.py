@@ -24,6 +24,8 @@ Modules: ``robot`` (Robot, connect), ``aio`` (AsyncRobot, connect_async), ``conn
 and ``aparts`` (the typed layer and its handles), ``state`` (RobotState).
 """
 
+from typing import TYPE_CHECKING, Any
+
 from ..transport.errors import (
     CommandError,
     ContractMismatch,
@@ -42,8 +44,6 @@ from ..transport.errors import (
     StaleState,
     Timeout,
 )
-from .aio import AsyncRobot, connect_async
-from .aparts import AsyncMotion, AsyncReach, AsyncStream
 from .connection import ConnectionState
 from .goals import AsyncGoal, Goal
 from .handles import Motion, Reach, Stream
@@ -51,6 +51,35 @@ from .navigation import AsyncNavigation, Navigation
 from .robot import Robot, connect
 from .state import RobotState
 from .subscription import AsyncSubscription, Subscription
+
+if TYPE_CHECKING:
+    from .aio import AsyncRobot, connect_async
+    from .aparts import AsyncMotion, AsyncReach, AsyncStream
+
+#: The asyncio client's names, imported on first use: asyncio is a sixth of `import
+#: gateway.client` (docs/performance.md), and a sync script never needs it
+_LAZY = {
+    "AsyncRobot": ".aio",
+    "connect_async": ".aio",
+    "AsyncMotion": ".aparts",
+    "AsyncReach": ".aparts",
+    "AsyncStream": ".aparts",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     "AsyncGoal",

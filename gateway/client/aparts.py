@@ -18,18 +18,19 @@ from __future__ import annotations
 import asyncio
 import time
 from collections.abc import Generator, Mapping
-from typing import Any, Literal
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, Literal
 
 from schemas import MoveRobot_Result
 
 from ..transport.errors import Timeout
 from .goals import AsyncGoal
-from .handles import ArrayLike, Motion, Reach, Stream
+from .handles import Motion, Reach, Stream
 from .navigation import AsyncNavigation
 from .parts import Arm, Base, Gripper, Group, Hand, Joints, Torso
-from .state import Array
+
+if TYPE_CHECKING:
+    from .handles import ArrayLike
+    from .state import Array
 
 
 class AsyncMotion:
@@ -179,6 +180,8 @@ class AsyncArm(AsyncGroup):
 
     @property
     def pose(self) -> Array:
+        import numpy as np
+
         st = self.sync.robot._state(0.0)
         if self.group == "Primary":
             return st.left_pose.copy()

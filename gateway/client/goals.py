@@ -9,7 +9,6 @@ awaits an async one, cancels the goal on the robot before the interrupt goes on.
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import logging
 from collections.abc import Generator
@@ -94,6 +93,8 @@ class AsyncGoal:
     """The asyncio face of :class:`Goal`; awaiting it is awaiting its result."""
 
     def __init__(self, goal: Goal) -> None:
+        import asyncio
+
         self.sync = goal
         loop = asyncio.get_running_loop()
         self._ended: asyncio.Future[None] = loop.create_future()
@@ -127,6 +128,8 @@ class AsyncGoal:
         return self.sync.done()
 
     async def wait(self, timeout: float | None = None) -> bool:
+        import asyncio
+
         try:
             await asyncio.wait_for(asyncio.shield(self._ended), timeout)
         except TimeoutError:
@@ -143,10 +146,14 @@ class AsyncGoal:
         return self.sync.inner.result(None)  # it has ended: this does not block
 
     async def cancel(self, timeout: float = 5.0) -> CancelGoalResponse:
+        import asyncio
+
         return await asyncio.to_thread(self.sync.cancel, timeout)
 
     async def _cancel_on_the_way_out(self) -> None:
         # The task is being cancelled: this await still runs, once.
+        import asyncio
+
         await asyncio.shield(asyncio.to_thread(self.sync._cancel_quietly))
 
     def __await__(self) -> Generator[Any, None, GetResultResponse]:
@@ -156,4 +163,6 @@ class AsyncGoal:
         return self
 
     async def __aexit__(self, *exc: object) -> None:
+        import asyncio
+
         await asyncio.to_thread(self.sync._cancel_quietly)

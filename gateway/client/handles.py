@@ -14,27 +14,30 @@ import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-import numpy.typing as npt
-
 from schemas import STATUS_CANCELED, STATUS_NAMES, STATUS_SUCCEEDED, MoveRobot_Result
 
 from ..transport.errors import GatewayError, GoalFailed, PayloadError, Timeout
 from .goals import Goal
-from .state import Array
 from .subscription import Subscription
 
 if TYPE_CHECKING:
+    import numpy as np
+    import numpy.typing as npt
+
     from .robot import Robot
+    from .state import Array
+
+    ArrayLike = Sequence[float] | npt.NDArray[np.floating[Any]]
 
 MOVE = "/control/move_robot"
 STREAM = "/control/streaming_command"
-ArrayLike = Sequence[float] | npt.NDArray[np.floating[Any]]
 
 
 def floats(values: ArrayLike, n: int, what: str, field: str = "target") -> list[float]:
     """``n`` numbers from a list or array; a PayloadError (the catalog's refusal, a
     ValueError) names ``field`` and the rule otherwise, before anything is sent."""
+    import numpy as np
+
     try:
         out = [float(v) for v in np.asarray(values, dtype=float).ravel()]
     except (TypeError, ValueError):
@@ -133,6 +136,8 @@ class Reach:
     def _update(self) -> None:
         if self._done or self._feed.count == self._seen:
             return
+        import numpy as np
+
         msg = self._feed.latest()
         p = self._read(msg)
         # the robot's clock, where the feedback has one: a simulation slower than real time
@@ -207,6 +212,8 @@ class Stream:
     def send(self, position: ArrayLike) -> None:
         if not self.request_id:
             raise ValueError("the stream is not open: use `with part.stream() as s:`")
+        import numpy as np
+
         xs = [float(v) for v in np.asarray(position, dtype=float).ravel()]
         self.robot.publish(STREAM, {"request_id": self.request_id, "position": xs})
 

@@ -17,7 +17,6 @@ stamp. A goal the gateway refuses (not in AUTONOMOUS mode, say) gets no status b
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import math
 import threading
@@ -200,6 +199,8 @@ class AsyncNavigation:
         return self.sync.done()
 
     async def wait(self, timeout: float | None = None) -> bool:
+        import asyncio
+
         deadline = None if timeout is None else time.monotonic() + timeout
         try:
             while not self.sync.done():

@@ -26,8 +26,6 @@ import time
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, Literal
 
-import numpy as np
-
 from schemas import (
     HAND_JOINTS,
     JOINT_NAMES,
@@ -37,13 +35,14 @@ from schemas import (
 )
 
 from ..transport.errors import EndpointUnavailable, StaleState, Timeout
-from .handles import MOVE, ArrayLike, Motion, Reach, Stream, floats
+from .handles import MOVE, Motion, Reach, Stream, floats
 from .navigation import Navigation
-from .state import Array
 from .subscription import Subscription
 
 if TYPE_CHECKING:
+    from .handles import ArrayLike
     from .robot import Robot
+    from .state import Array
 
 HAND_MODES = {"position": 0, "velocity": 1, "current": 2}
 #: Seconds the first read of a feed (``robot.state``, ``part.q`` ...) waits for its first
@@ -134,6 +133,8 @@ class Arm(Group):
 
     @property
     def pose(self) -> Array:
+        import numpy as np
+
         st = self.robot.state
         if self.group == "Primary":
             return st.left_pose.copy()
@@ -178,6 +179,8 @@ class Joints:
         return self.robot.state.q[self._idx]
 
     def move_joint(self, q: ArrayLike, tol: float = 0.005) -> Reach:
+        import numpy as np
+
         target = floats(q, len(self.joints), "move_joint", "position")
         feed = self.robot._feeds.get("/feedback/joint")
 
@@ -213,6 +216,8 @@ class _Tool:
         return self.robot._feeds.latest(self.feedback, self.robot.max_state_age)
 
     def _reach(self, names: list[str], target: Array | None, tol: float, mode: int) -> Reach:
+        import numpy as np
+
         feed = self.robot._feeds.get(self.feedback)
 
         def read(m: Any) -> Array:
@@ -239,6 +244,8 @@ class Hand(_Tool):
     ) -> Reach:
         """``values`` by joint name (any subset, ruling 2's spellings) or six values in
         HAND_JOINTS order; position 0-100 %, velocity / current -100-100 %."""
+        import numpy as np
+
         if isinstance(values, Mapping):
             names = [canonical_hand_joint(n) or n for n in values]
             vals = [float(v) for v in values.values()]
@@ -267,6 +274,8 @@ class Gripper(_Tool):
         super().__init__(robot, "gripper", side)
 
     def set(self, percent: float, tol: float = 2.0) -> Reach:
+        import numpy as np
+
         self._check()
         reach = self._reach(["FINGER"], np.array([float(percent)]), tol, 0)
         self._send(["FINGER"], [float(percent)], 0)

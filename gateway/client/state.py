@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-
-import numpy as np
-import numpy.typing as npt
+from typing import TYPE_CHECKING
 
 from schemas import JOINT_NAMES, MOTION_GROUPS, RobotServerState
 
-Array = npt.NDArray[np.float64]
+if TYPE_CHECKING:  # numpy is imported on first use: a third of `import gateway.client`
+    import numpy as np
+    import numpy.typing as npt
+
+    Array = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,8 @@ class RobotState:
 
     @classmethod
     def of(cls, msg: RobotServerState, received: float) -> RobotState:
+        import numpy as np
+
         def arr(xs: list[float], n: int) -> Array:
             a = np.zeros(n)
             a[: min(n, len(xs))] = xs[:n]

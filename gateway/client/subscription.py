@@ -14,7 +14,6 @@ condition), and a callback, if given, sees every message on Zenoh's thread.
 
 from __future__ import annotations
 
-import asyncio
 import collections
 import contextlib
 import threading
@@ -137,6 +136,8 @@ class AsyncSubscription:
     ``try_recv()``, ``async with``. Messages are handed to the event loop as they come."""
 
     def __init__(self, keep: int = 100) -> None:
+        import asyncio
+
         self._loop = asyncio.get_running_loop()
         self._queue: asyncio.Queue[Any] = asyncio.Queue(keep)
         self._changed = asyncio.Event()
@@ -165,6 +166,8 @@ class AsyncSubscription:
 
     async def recv(self, timeout: float | None = None) -> Any:
         """Take the oldest queued message, waiting up to ``timeout`` s; Timeout."""
+        import asyncio
+
         while self._queue.empty():
             if self.sync.closed:
                 raise _closed()
