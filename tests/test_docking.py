@@ -23,6 +23,7 @@ from backends.navstack.se2 import relative, wrap
 from backends.sim import SimBackend
 from backends.sim.world import DOCK, DOCK_HALF, OBSTACLES
 from gateway.client import Robot
+from gateway.robot.description import LIDARS
 from gateway.transport import GoalRejected, ServiceError
 from gateway.transport.keys import key_of
 from schemas import GatewayInfo, NavigationStatus
@@ -206,14 +207,17 @@ def test_outside_autonomous_nothing_runs(sim: tuple[SimBackend, Robot, NavWatch]
 
 def test_save_charging_pose_then_dock_and_cancel(sim: tuple[SimBackend, Robot, NavWatch]) -> None:
     b, robot, w = sim
+    lidar_x = LIDARS["laser_forward_link"][0]  # the front lidar, ahead of the base's centre
     # 1.15 m from the dock's face to the front lidar: too far, refused with the distance
-    robot.publish("/control/nav2_pose", pose_msg(DOCK_FACE_X + 1.46, DOCK[1], math.pi, 3, "map"))
+    robot.publish(
+        "/control/nav2_pose", pose_msg(DOCK_FACE_X + 1.15 + lidar_x, DOCK[1], math.pi, 3, "map")
+    )
     assert ended(w, 3).state == "reached"
     r = robot.call("/save_charging_pose", {})
     assert not r.success and "m in front of the robot" in r.message, r.message
     seen = float(r.message.split("the dock is ")[1].split(" m")[0])
     x, _, _ = truth(b)
-    assert seen == pytest.approx(x - 0.31 - DOCK_FACE_X, abs=0.03)
+    assert seen == pytest.approx(x - lidar_x - DOCK_FACE_X, abs=0.03)
     # 0.3 m closer: 0.85 m, saved, the pose in the reply
     assert ctrl_pose(robot, w, 0.3, 0.0, 0.0, sec=4).state == "reached"
     r = robot.call("/save_charging_pose", {})
