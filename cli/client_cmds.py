@@ -16,7 +16,7 @@ from typing import Any, Final
 
 import msgspec
 
-from schemas import SERVICES, Clock, Event, GatewayInfo
+from schemas import MESSAGES, SERVICES, Clock, Event, GatewayInfo
 from schemas import message_type as topic_type
 
 from . import names
@@ -36,6 +36,8 @@ rgw echo /feedback/joint --once --field position
 rgw echo /feedback/joint --hz   # rate statistics, like `ros2 topic hz`
 rgw echo /feedback/joint --jsonl | jq .position[0]
 rgw echo _gateway/events        # why commands were refused
+rgw echo _gateway/navigation --field state   # what became of the newest base goal
+rgw echo /map --once --field info            # the loaded map's size and origin
 rgw echo /feedback/robot_server_state --timeout 2   # exit 7 if nothing comes in 2 s
 rgw echo /camera/left_eye --save shots --count 10   # ten PNG files in shots/
 rgw echo /camera/left_eye --bw  # bandwidth, like `ros2 topic bw`
@@ -68,7 +70,12 @@ def register(sub: Subparsers) -> None:
     i.set_defaults(func=cmd_info)
 
     e = command(sub, "echo", "print the messages of a topic", ECHO_EXAMPLES)
-    e.add_argument("name", help="topic name (plain or sim twin), _gateway/events or /clock")
+    e.add_argument(
+        "name",
+        help="topic name (plain or sim twin), or a topic of the gateway's own: /map, /tf, "
+        "_gateway/events, _gateway/navigation, _gateway/navigation/path, /clock, "
+        "_sim/ground_truth",
+    )
     e.add_argument("--hz", action="store_true", help="print rate statistics instead")
     e.add_argument(
         "--bw", action="store_true", help="print the bandwidth instead, like `ros2 topic bw`"
@@ -196,6 +203,10 @@ def cmd_info(args: argparse.Namespace) -> int:
     console.print(table)
     up = sum(1 for ep in info.endpoints if ep.available)
     console.print(f"{len(info.endpoints)} endpoints, {up} available")
+    if info.topics:
+        console.print(
+            f"the gateway's own topics (rgw echo): {', '.join(info.topics)}", markup=False
+        )
     best_effort = [ep.name for ep in info.endpoints if _best_effort(ep.name)]
     if best_effort:
         console.print(
@@ -286,6 +297,9 @@ def echo_type(name: str) -> type[msgspec.Struct]:
         return Event
     if n == "/clock":
         return Clock
+    own = names.own_topic(name)
+    if own is not None:
+        return MESSAGES[own.type]
     return topic_type(names.endpoint(name, ("pub",)))
 
 
@@ -376,10 +390,15 @@ def cmd_echo(args: argparse.Namespace) -> int:
                     UNAVAILABLE,
                 )
             sub = robot.node.subscribe("/clock", Clock, on)
+        elif (own := names.own_topic(args.name)) is not None:
+            names.check_published(args.name, own, robot.info)
+            if args.bw:
+                return _bandwidth(args, robot, gap, own.name)
+            sub = robot.subscribe(own.name, on, keep=1)
         else:
             names.check_served(args.name, names.endpoint(args.name, ("pub",)), robot.info)
             if args.bw:
-                return _bandwidth(args, robot, gap)
+                return _bandwidth(args, robot, gap, robot.resolve(args.name)[0])
             sub = robot.subscribe(args.name, on, keep=1)
         try:
             return _echo_loop(args, printer, inbox, rate, limit, gap, dropped)
@@ -387,10 +406,10 @@ def cmd_echo(args: argparse.Namespace) -> int:
             (sub.close if hasattr(sub, "close") else sub.undeclare)()
 
 
-def _bandwidth(args: argparse.Namespace, robot: Any, gap: float | None) -> int:
+def _bandwidth(args: argparse.Namespace, robot: Any, gap: float | None, served: str) -> int:
     """``--bw``: the payloads' sizes as they come (not decoded), reported each second."""
     bw = Bandwidth(args.window)
-    key = robot.node.key(robot.resolve(args.name)[0])
+    key = robot.node.key(served)
     sub = robot.node.session.declare_subscriber(key, lambda sample: bw.add(len(sample.payload)))
     last = time.monotonic()
     try:

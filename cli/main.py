@@ -19,6 +19,7 @@ from . import (
     client_cmds,
     completion,
     doctor,
+    nav,
     record,
     ros2_cmds,
     serve,
@@ -54,6 +55,7 @@ MODULES = (
     teleop,
     record,
     view,
+    nav,
     urdf,
     completion,
 )

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Final
 
-from schemas import BY_NAME, Endpoint, GatewayInfo
+from schemas import BY_NAME, GATEWAY_TOPICS, Endpoint, GatewayInfo, GatewayTopic, gateway_topic
 
 from .exitcodes import UNAVAILABLE, USAGE, CliError
 from .inputs import suggest
@@ -22,7 +22,7 @@ COMMAND_FOR: Final = {
     "act": "rgw action",
 }
 #: Keys that are no endpoint of the document but that ``rgw echo`` can follow.
-EXTRA_TOPICS: Final = ("_gateway/events", "/clock")
+EXTRA_TOPICS: Final = tuple(t.name for t in GATEWAY_TOPICS)
 
 
 def canonical(name: str) -> str:
@@ -67,3 +67,20 @@ def check_served(name: str, e: Endpoint, info: GatewayInfo) -> None:
         f"{name}: this gateway (backend {info.backend!r}) does not serve it (see `rgw info`)",
         UNAVAILABLE,
     )
+
+
+def own_topic(name: str) -> GatewayTopic | None:
+    """The gateway topic ``name`` names (``/map``, ``_gateway/navigation``,
+    ``_sim/ground_truth``), None for an endpoint of the document or an unknown name."""
+    return None if canonical(name) in BY_NAME else gateway_topic(name)
+
+
+def check_published(name: str, topic: GatewayTopic, info: GatewayInfo) -> None:
+    """UNAVAILABLE when the gateway says it does not publish ``topic`` (a gateway before
+    1.21 says nothing: then it is followed, as any name)."""
+    if info.topics and topic.name not in info.topics:
+        raise CliError(
+            f"{name}: this gateway (backend {info.backend!r}) does not publish it; it "
+            f"publishes {', '.join(info.topics)} (see `rgw info`)",
+            UNAVAILABLE,
+        )

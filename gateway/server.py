@@ -26,6 +26,7 @@ from schemas import (
     ACTIONS,
     CONTRACT_VERSION,
     ENDPOINTS,
+    GATEWAY_TOPICS,
     SERVICES,
     Clock,
     CommandError,
@@ -38,12 +39,13 @@ from schemas import (
     served,
 )
 from schemas.catalog import READ_ONLY_SERVICES, Profile
+from schemas.gateway_topics import gateway_topic_name
 from schemas.protocol import SimReply
 
 from . import children
 from .provider import Backend, Provider, Unavailable
 from .supervisor import NodeHost, Supervisor
-from .tf import TF, TfPublisher
+from .tf import TF, TF_STATIC, TfPublisher
 from .transport import ActionServer, Format, GoalRejected, Node, PayloadError, ServiceError
 from .transport.config import DEFAULT_ENDPOINT, Mode
 from .transport.keys import client_token, gateway_key, key_of
@@ -329,7 +331,15 @@ class Gateway:
             upstream=self.backend.upstream,
             ros_domain_id=self.backend.ros_domain_id,
             ros_namespace=self.backend.ros_namespace,
+            topics=self._own_topics(),
         )
+
+    def _own_topics(self) -> list[str]:
+        """The topics of the gateway's own (``GATEWAY_TOPICS``) that it publishes."""
+        have = {gateway_topic_name(n) for n in self._publishers} | {"_gateway/events"}
+        if self._tf is not None:
+            have |= {TF, TF_STATIC}
+        return [t.name for t in GATEWAY_TOPICS if t.name in have]
 
     def _available(self, name: str) -> bool:
         p = self.owner[name]

@@ -24,6 +24,7 @@ from .catalog import all_names as all_names
 from .catalog import extras as extras
 from .catalog import served as served
 from .chassis import *
+from .gateway_topics import *
 from .geometry import *
 from .hands import *
 from .joints import *

@@ -23,7 +23,7 @@ from .joints import JOINT_NAMES
 from .std import Header, Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.20"
+CONTRACT_VERSION: Final = "1.21"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -184,6 +184,9 @@ class GatewayInfo(Lenient):
     #: -1 for none: ``rgw ros2-bridge`` refuses to bridge such a gateway back onto them
     ros_domain_id: int = -1
     ros_namespace: str = ""
+    #: the topics of the gateway's own it publishes (since 1.21): names of
+    #: ``schemas.GATEWAY_TOPICS`` (``/map``, ``_gateway/navigation``, ``_sim/ground_truth``)
+    topics: list[str] = msgspec.field(default_factory=list)
 
 
 # --- types of an endpoint ----------------------------------------------------------------

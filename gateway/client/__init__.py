@@ -43,6 +43,7 @@ from ..transport.errors import (
     ServiceError,
     StaleState,
     Timeout,
+    UnknownName,
 )
 from .connection import ConnectionState
 from .goals import AsyncGoal, Goal
@@ -114,6 +115,7 @@ __all__ = [
     "Stream",
     "Subscription",
     "Timeout",
+    "UnknownName",
     "connect",
     "connect_async",
 ]

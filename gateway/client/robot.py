@@ -11,6 +11,7 @@ The typed parts (``robot.left_arm`` ...) are built on these (:mod:`.parts`).
 from __future__ import annotations
 
 import contextlib
+import difflib
 import threading
 import time
 import uuid
@@ -23,6 +24,8 @@ import schemas as _S
 from schemas import (
     ACTIONS,
     BY_NAME,
+    GATEWAY_TOPICS,
+    MESSAGES,
     SERVICES,
     SYSTEM_MODES,
     ChangeSystemMode_Goal,
@@ -30,12 +33,20 @@ from schemas import (
     Event,
     GatewayInfo,
     GetResultResponse,
+    gateway_topic,
     message_type,
 )
 
 from ..transport import DEFAULT_ENDPOINT, ActionClient, Format, Node
 from ..transport.codec import translate
-from ..transport.errors import GatewayError, GatewayLost, GatewayNotFound, Timeout
+from ..transport.errors import (
+    EndpointUnavailable,
+    GatewayError,
+    GatewayLost,
+    GatewayNotFound,
+    Timeout,
+    UnknownName,
+)
 from ..transport.keys import client_token
 from .connection import Connection, ConnectionState, check_contract, open_node, query_info
 from .goals import Goal
@@ -174,7 +185,7 @@ class Robot:
         """The served name and catalog entry for a plain or twin name."""
         e = BY_NAME.get(name)
         if e is None:
-            raise KeyError(f"{name} is not an endpoint of the interface (see `rgw list`)")
+            raise _unknown(name)
         if name in e.aliases:
             return name, e
         return self._served.get(e.name, e.served_name(self.info.names)), e  # type: ignore[arg-type]
@@ -203,13 +214,11 @@ class Robot:
     ) -> Subscription:
         """Messages of a topic (see :class:`Subscription`); follows the gateway across
         restarts, even if it comes back serving other names."""
-        served, e = self.resolve(name)
-        if e.kind != "pub":
-            raise ValueError(f"{name} is a {e.kind}, not a topic the robot publishes")
+        served, type_ = self._topic(name)
         s = Subscription(callback, keep)
-        self._declare(s, served, message_type(e))
+        self._declare(s, served, type_)
         with self._lock:
-            self._subs.append((s, name, message_type(e)))
+            self._subs.append((s, name, type_))
 
         def undeclare() -> None:
             with self._lock:
@@ -220,6 +229,23 @@ class Robot:
 
         s._undeclare = undeclare
         return s
+
+    def _topic(self, name: str) -> tuple[str, type[Any]]:
+        """The served name and message type of a topic: an endpoint the robot publishes,
+        or a topic of the gateway's own (``/map``, ``/tf``, ``_gateway/navigation``,
+        ``_sim/ground_truth``: ``schemas.GATEWAY_TOPICS``)."""
+        if name not in BY_NAME and (g := gateway_topic(name)) is not None:
+            if self.info.topics and g.name not in self.info.topics:
+                raise EndpointUnavailable(
+                    "unavailable",
+                    f"{name}: this gateway (backend {self.info.backend!r}) does not publish "
+                    f"it; it publishes {', '.join(self.info.topics)}",
+                )
+            return g.name, MESSAGES[g.type]
+        served, e = self.resolve(name)
+        if e.kind != "pub":
+            raise ValueError(f"{name} is a {e.kind}, not a topic the robot publishes")
+        return served, message_type(e)
 
     def _declare(self, s: Subscription, served: str, type_: type[Any]) -> None:
         s.sub = self.node.subscribe(served, type_, s._on)
@@ -570,13 +596,28 @@ class Robot:
         for s, name, type_ in subs:
             if s.sub is not None:
                 s.sub.undeclare()
-            self._declare(s, self.resolve(name)[0], type_)
+            try:
+                served = self._topic(name)[0]
+            except GatewayError:  # it no longer publishes that topic: wait on its name
+                served = name
+            self._declare(s, served, type_)
 
     def _end(self, error: GatewayError) -> None:
         with self._lock:
             clients = list(self._actions.values())
         for c in clients:
             c.fail_all(error)
+
+
+def _unknown(name: str) -> UnknownName:
+    pool = [*BY_NAME, *(t.name for t in GATEWAY_TOPICS)]
+    near = difflib.get_close_matches(name, pool, n=2)
+    hint = f"; did you mean {' or '.join(near)}?" if near else ""
+    return UnknownName(
+        "unknown_name",
+        f"{name} is not an endpoint of the interface nor a topic of the gateway's own "
+        f"(/map, /tf, _gateway/navigation, _sim/ground_truth, ...){hint} (see `rgw list`)",
+    )
 
 
 def connect(

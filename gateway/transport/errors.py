@@ -10,8 +10,9 @@ As httpx's (``RequestError`` / ``HTTPStatusError``), four groups say what to do:
     GatewayError                        the root (schemas.GatewayError)
     ├── InputError (ValueError)         your input is bad: fix the call (nothing was sent)
     │   ├── CommandError                a Struct broke a rule when built in Python (schemas)
-    │   └── PayloadError                a message or reply that cannot be accepted: it names
-    │                                   the field and the rule
+    │   ├── PayloadError                a message or reply that cannot be accepted: it names
+    │   │                               the field and the rule
+    │   └── UnknownName (KeyError)      no endpoint nor gateway topic of that name
     ├── Refused                         the robot refused, or could not do it: read code and
     │   │                               message; retrying the same call changes nothing
     │   ├── ServiceError                a service answered ``reply_err`` ("unavailable", ...)
@@ -51,6 +52,7 @@ __all__ = [
     "ServiceError",
     "StaleState",
     "Timeout",
+    "UnknownName",
 ]
 
 
@@ -101,6 +103,15 @@ class GoalUnknown(GoalFailed):
     """The outcome of a goal cannot be known: the gateway restarted while it ran (code
     ``"unknown_after_restart"``) or no longer remembers it (``"unknown_goal"``). The robot
     may or may not have finished the motion: read the state before going on."""
+
+
+class UnknownName(InputError, KeyError):
+    """A name that is neither an endpoint of the interface nor a topic of the gateway's
+    own (``schemas.GATEWAY_TOPICS``); code ``"unknown_name"``, with the nearest names.
+    A KeyError too, as a lookup by name that found nothing."""
+
+    def __str__(self) -> str:  # a KeyError would print its message quoted
+        return self.message
 
 
 class EndpointUnavailable(Refused):

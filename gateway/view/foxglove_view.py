@@ -14,7 +14,12 @@ for its 3D and image panels:
   (source: topic) draws the robot, moved by ``/tf``;
 * ``/foxglove/laser_scan/front|rear`` (``foxglove.LaserScan``) in their lidar frames;
 * ``/foxglove/odom`` (``foxglove.PoseInFrame``) in ``odom``, ``/foxglove/chassis_pose``
-  in ``map`` (the map and the path, when the gateway serves them, are JSON channels);
+  in ``map``, ``/foxglove/ground_truth`` (a simulator's) in ``world``;
+* when the gateway publishes them (``_gateway/info.topics``): ``/foxglove/map``
+  (``foxglove.Grid`` in ``map``, RGBA: occupied black, free white, unknown grey) from
+  ``/map``, and ``/foxglove/path`` (``foxglove.PosesInFrame``) from the navigation's
+  ``_gateway/navigation/path``: the 3D panel draws both; ``/map``,
+  ``/_gateway/navigation`` and the rest of the gateway's own topics are JSON channels too;
 * ``/foxglove/log`` (``foxglove.Log``): ``_gateway/events``;
 * cameras as ``foxglove.RawImage`` / ``foxglove.CompressedImage`` under
   ``/foxglove<camera topic>``.
@@ -35,12 +40,13 @@ from typing import Any, Final
 
 import foxglove
 import msgspec
+import numpy as np
 import zenoh
 from foxglove import channels as fch
 from foxglove import messages as fm
 from foxglove.websocket import ServerListener
 
-from schemas import GatewayInfo
+from schemas import MESSAGES, GatewayInfo, gateway_topic
 
 from ..record.channels import ChannelSpec, available
 from ..record.recorder import SimClock, stamp_ns
@@ -92,6 +98,48 @@ def frame_transforms(msg: dict[str, Any]) -> fm.FrameTransforms:
             )
         )
     return fm.FrameTransforms(transforms=out)
+
+
+#: RGBA of an occupancy value: unknown (-1), free (0), occupied (100, and between)
+_UNKNOWN, _FREE, _OCCUPIED = (128, 128, 128, 160), (255, 255, 255, 255), (0, 0, 0, 255)
+
+
+def occupancy_grid(msg: dict[str, Any], ns: int) -> fm.Grid:
+    """A nav_msgs/OccupancyGrid (as a dict) as foxglove.Grid, one RGBA cell per cell."""
+    info = msg.get("info", {})
+    w, h = int(info.get("width", 0)), int(info.get("height", 0))
+    cells = np.asarray(msg.get("data", []), dtype=np.int16)
+    if cells.size != w * h:
+        raise ValueError(f"the grid has {cells.size} cells, width x height is {w * h}")
+    rgba = np.empty((cells.size, 4), dtype=np.uint8)
+    rgba[:] = _UNKNOWN
+    rgba[cells == 0] = _FREE
+    rgba[cells > 0] = _OCCUPIED
+    rgba[(cells > 0) & (cells < 65)] = (160, 160, 160, 255)  # likely free, not sure
+    res = float(info.get("resolution", 0.05))
+    return fm.Grid(
+        timestamp=_ts(ns),
+        frame_id=msg.get("header", {}).get("frame_id") or "map",
+        pose=_pose(info.get("origin", {})),
+        column_count=w,
+        cell_size=fm.Vector2(x=res, y=res),
+        row_stride=4 * w,
+        cell_stride=4,
+        fields=[
+            fm.PackedElementField(name=c, offset=i, type=fm.PackedElementFieldNumericType.Uint8)
+            for i, c in enumerate(("red", "green", "blue", "alpha"))
+        ],
+        data=rgba.tobytes(),
+    )
+
+
+def poses_in_frame(msg: dict[str, Any], ns: int) -> fm.PosesInFrame:
+    """A nav_msgs/Path (as a dict) as foxglove.PosesInFrame."""
+    return fm.PosesInFrame(
+        timestamp=_ts(ns),
+        frame_id=msg.get("header", {}).get("frame_id") or "map",
+        poses=[_pose(p.get("pose", {})) for p in msg.get("poses", [])],
+    )
 
 
 def laser_scan(msg: dict[str, Any], ns: int) -> fm.LaserScan:
@@ -178,12 +226,39 @@ class FoxgloveView(ServerListener):
         for side in ("front", "rear"):
             sc = fch.LaserScanChannel(f"/foxglove/laser_scan/{side}", context=ctx)
             self._feed(sc, f"laser_scan/{side}", self._scan_to(sc))
-        for name, frame in (("feedback/odom", "odom"), ("feedback/chassis_pose", "map")):
+        poses = [("feedback/odom", "odom"), ("feedback/chassis_pose", "map")]
+        if "_sim/ground_truth" in self.info.topics:
+            poses.append(("_sim/ground_truth", "world"))
+        for name, frame in poses:
             pc = fch.PoseInFrameChannel(f"/foxglove/{name.split('/')[-1]}", context=ctx)
             self._feed(pc, name, self._pose_to(pc, frame))
+        self._own_channels()
         for spec in available(self.info).values():
             if spec.qos == "image":
                 self._image_channel(spec)
+
+    def _own_channels(self) -> None:
+        """The gateway's own topics (``/map``, ``_gateway/navigation``, ...) as JSON
+        channels, and the map and the path in Foxglove's types for the 3D panel."""
+        have = set(available(self.info))
+        for name in self.info.topics:
+            g = gateway_topic(name)
+            topic = "/" + name.lstrip("/")
+            if g is None or topic in have:
+                continue  # the frame tree, the clock and the events are channels already
+            self._json_channel(
+                ChannelSpec(topic, name.lstrip("/"), "pub", g.type, MESSAGES[g.type])
+            )
+        if "/map" in self.info.topics:
+            grid = fch.GridChannel("/foxglove/map", context=self.ctx)
+            self._feed(grid, "map", lambda m, _b, t: grid.log(occupancy_grid(m, t), log_time=t))
+        if "_gateway/navigation/path" in self.info.topics:
+            path = fch.PosesInFrameChannel("/foxglove/path", context=self.ctx)
+            self._feed(
+                path,
+                "_gateway/navigation/path",
+                lambda m, _b, t: path.log(poses_in_frame(m, t), log_time=t),
+            )
 
     @staticmethod
     def _scan_to(ch: Any) -> Callable[[Any, bytes, int], None]:
