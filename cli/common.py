@@ -120,6 +120,22 @@ def file_endpoints(config_file: str | None, which: str) -> list[str]:
     return [str(e) for e in eps] if isinstance(eps, list) else []
 
 
+def listen_of_file(config_file: str | None) -> list[str]:
+    """Where a server listens without ``--listen``: the file's endpoints, none at all
+    when the file says so (``listen: {endpoints: []}``: a robot behind NAT that only
+    connects out to a router), else the default."""
+    eps = file_endpoints(config_file, "listen")
+    if eps or not config_file:
+        return eps or [DEFAULT_ENDPOINT]
+    from gateway.transport.config import read_config_file, setting
+
+    return (
+        []
+        if setting(read_config_file(config_file), "listen/endpoints") == []
+        else [DEFAULT_ENDPOINT]
+    )
+
+
 def _host_port(loc: str) -> tuple[str, int] | None:
     proto, _, addr = loc.partition("/")
     if proto != "tcp":

@@ -19,9 +19,11 @@ from . import (
     client_cmds,
     completion,
     doctor,
+    fleet,
     nav,
     record,
     ros2_cmds,
+    router,
     serve,
     teleop,
     top,
@@ -51,6 +53,8 @@ MODULES = (
     ros2_cmds,
     doctor,
     check,
+    fleet,
+    router,
     top,
     teleop,
     record,
@@ -62,7 +66,7 @@ MODULES = (
 
 
 #: Commands that run for long and log what they do, with time stamps.
-SERVERS = frozenset({"serve", "sim", "ros2-bridge"})
+SERVERS = frozenset({"serve", "sim", "ros2-bridge", "router"})
 
 
 def rgw_version() -> str:

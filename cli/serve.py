@@ -21,7 +21,7 @@ from .common import (
     Subparsers,
     client_options,
     command,
-    file_endpoints,
+    listen_of_file,
     locator,
     plain,
 )
@@ -361,7 +361,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         connect = [locator(x) for x in args.connect] or None
     except CliError as e:
         raise CliError(f"--listen/--connect: {e.message}", CANNOT_SERVE) from None
-    listen = given or file_endpoints(args.zenoh_config, "listen") or [DEFAULT_ENDPOINT]
+    listen = given or listen_of_file(args.zenoh_config)
     check_listen(listen)
     if args.command == "sim" and args.viewer:
         from backends.sim.viewer import no_display
@@ -446,7 +446,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             raise CliError(f"--viewer: MuJoCo's viewer did not open: {e}", CANNOT_SERVE) from None
     print(
         f"robot-gateway: backend {backend.name}, names {names}, listening on "
-        f"{', '.join(listen)}"
+        f"{', '.join(listen) or 'nothing (it connects out)'}"
         + (f", namespace {args.namespace}" if args.namespace else "")
         + (", read-only" if args.read_only else "")
         + f", state in {gw.state_dir}",

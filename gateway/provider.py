@@ -154,6 +154,8 @@ class Backend(Provider):
     #: the ROS 2 domain and namespace a relaying backend is a node of (-1: none)
     ros_domain_id: int = -1
     ros_namespace: str = ""
+    #: the tools on the wrists, ``left=hand,right=gripper`` (``_gateway/info``); "" unknown
+    end_effectors: str = ""
 
     def now(self) -> Time:
         return Time.now()

@@ -53,6 +53,7 @@ from .transport.limits import ZENOH_MAX_MESSAGE
 
 log = logging.getLogger("robot_gateway")
 
+SYSTEM_STATUS, ROBOT_STATE = "/supervisor/system_status", "/feedback/robot_server_state"
 READ_ONLY = "this gateway is read-only (--read-only): it refuses every command and goal"
 
 
@@ -117,6 +118,10 @@ class Gateway:
         self._closed = threading.Event()
         for e in ENDPOINTS:
             self.owner[e.name] = next((p for p in self.providers if e.name in p.provides), None)
+        #: (system mode, robot status), newest first seen: see _overview_from
+        self._overview: tuple[str, str] = ("", "")
+        for name in (SYSTEM_STATUS, ROBOT_STATE):
+            self.tap(name, self._overview_from(name))
         self._declare()
         tree = backend.frame_tree()
         self._tf = TfPublisher(self.node, tree, self.now) if tree is not None else None
@@ -332,6 +337,10 @@ class Gateway:
             ros_domain_id=self.backend.ros_domain_id,
             ros_namespace=self.backend.ros_namespace,
             topics=self._own_topics(),
+            end_effectors=self.backend.end_effectors,
+            locators=list(self.node.listen),
+            system_mode=self._overview[0],
+            robot_status=self._overview[1],
         )
 
     def _own_topics(self) -> list[str]:
@@ -340,6 +349,19 @@ class Gateway:
         if self._tf is not None:
             have |= {TF, TF_STATIC}
         return [t.name for t in GATEWAY_TOPICS if t.name in have]
+
+    def _overview_from(self, name: str) -> Callable[[msgspec.Struct], None]:
+        """Keep the newest system mode and robot status for ``_gateway/info``."""
+
+        def keep(msg: msgspec.Struct) -> None:
+            mode, status = self._overview
+            if name == SYSTEM_STATUS:
+                mode = getattr(getattr(msg, "current_mode", None), "mode_name", mode)
+            else:
+                status = getattr(msg, "status", status)
+            self._overview = (mode, status)
+
+        return keep
 
     def _available(self, name: str) -> bool:
         p = self.owner[name]

@@ -23,7 +23,7 @@ from .joints import JOINT_NAMES
 from .std import Header, Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.21"
+CONTRACT_VERSION: Final = "1.22"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -187,6 +187,17 @@ class GatewayInfo(Lenient):
     #: the topics of the gateway's own it publishes (since 1.21): names of
     #: ``schemas.GATEWAY_TOPICS`` (``/map``, ``_gateway/navigation``, ``_sim/ground_truth``)
     topics: list[str] = msgspec.field(default_factory=list)
+    #: the tools on the wrists, ``left=hand,right=gripper``; "" where the backend does not
+    #: say (``rgw fleet`` shows it as the robot's variant)
+    end_effectors: str = ""
+    #: where the gateway's session listens (its configured endpoints; empty for a gateway
+    #: that only connects out, to a router)
+    locators: list[str] = msgspec.field(default_factory=list)
+    #: the newest ``/supervisor/system_status`` current mode's name and
+    #: ``/feedback/robot_server_state`` status at the time of the reply ("" before the
+    #: first): the fleet's one-query overview (``rgw fleet``)
+    system_mode: str = ""
+    robot_status: str = ""
 
 
 # --- types of an endpoint ----------------------------------------------------------------

@@ -38,6 +38,7 @@ class PinocchioBackend(RobotCore):
         end_effector: str = "hands",
     ) -> None:
         tools = parse_end_effector(end_effector)
+        self.end_effectors = f"left={tools[0]},right={tools[1]}"
         home = np.array([HOME[n] for n in JOINT_NAMES])
         kin = Kinematics(mjcf(timestep=timestep, tools=tools, rigid=True), home)
         self.robot = PinocchioPlant(kin.model.copy(), home, timestep)

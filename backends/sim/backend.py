@@ -76,6 +76,7 @@ class SimBackend(RobotCore):
             if not 1.0 <= rate <= 1.0 / timestep:
                 raise ValueError(f"{what} must be in [1, {1 / timestep:g}] Hz, got {rate}")
         self.tools = parse_end_effector(end_effector)
+        self.end_effectors = f"left={self.tools[0]},right={self.tools[1]}"
         self.scene = scene
         self.navigation = navigation
         self._first_start = False  # companions() seeded a new state directory

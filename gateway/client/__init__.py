@@ -20,8 +20,9 @@ by catalog name (:mod:`.robot`): ``subscribe``, ``next``, ``stream``, ``publish`
 importable from here.
 
 Modules: ``robot`` (Robot, connect), ``aio`` (AsyncRobot, connect_async), ``connection``
-(the health policy), ``subscription``, ``goals`` (goal handles), ``parts``, ``handles``
-and ``aparts`` (the typed layer and its handles), ``state`` (RobotState).
+(the health policy), ``fleet`` (discover, Fleet: the robots on the network),
+``subscription``, ``goals`` (goal handles), ``parts``, ``handles`` and ``aparts`` (the
+typed layer and its handles), ``state`` (RobotState).
 """
 
 from typing import TYPE_CHECKING, Any
@@ -46,6 +47,7 @@ from ..transport.errors import (
     UnknownName,
 )
 from .connection import ConnectionState
+from .fleet import Fleet, FleetEvent, FleetRobot, discover
 from .goals import AsyncGoal, Goal
 from .handles import Motion, Reach, Stream
 from .navigation import AsyncNavigation, Navigation
@@ -94,6 +96,9 @@ __all__ = [
     "ConnectionState",
     "ContractMismatch",
     "EndpointUnavailable",
+    "Fleet",
+    "FleetEvent",
+    "FleetRobot",
     "GatewayError",
     "GatewayLost",
     "GatewayNotFound",
@@ -118,4 +123,5 @@ __all__ = [
     "UnknownName",
     "connect",
     "connect_async",
+    "discover",
 ]
