@@ -236,11 +236,37 @@ def test_the_operator_of_r1_commands_r1_and_is_refused_on_r2(site: FleetSite) ->
         time.sleep(1.0)  # what a dropped command would have moved by now
         assert np.allclose(w.torso.q, before, atol=1e-3), "r2 did not move"
         assert np.allclose(w.waist.q, waist, atol=1e-3), "r2's waist did not move"
+    goal = "{type: MoveJoint, motion_group: Torso, target: [0, 0.05, -0.05]}"
+    cli = _rgw("action", "/control/move_robot_sim", goal, "-n", "r2", "-e", site.router,
+               "--zenoh-config", op, "--timeout", "3")  # fmt: skip
+    assert cli.returncode == 7, (cli.stdout, cli.stderr)  # no reply: exit 7, timeout
     with connect(site.router, namespace="r1", timeout=20, config_file=op) as r1:
         start = r1.torso.q
         target = start + np.array([0.0, 0.05, -0.05])
         assert r1.torso.move_joint(target).result(timeout=60).success
         assert wait_until(lambda: np.allclose(r1.torso.q, target, atol=2e-3), 10)
+
+
+def test_the_example_moves_each_robots_torso_in_turn(site: FleetSite) -> None:
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "examples" / "fleet" / "torso_each.py"),
+            site.router,
+            "--zenoh-config",
+            site.config("fleet"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, (out.stdout, out.stderr)
+    lines = out.stdout.splitlines()
+    assert lines[0] == "3 robots: r1, r2, r3"
+    moved = [ln.split(":")[0] for ln in lines if "success=True" in ln]
+    back = [ln.split(":")[0] for ln in lines if ln.endswith("torso back")]
+    assert moved == back == list(ROBOTS), out.stdout
 
 
 def test_rgw_fleet_watch_sees_a_killed_robot_leave(site: FleetSite) -> None:
