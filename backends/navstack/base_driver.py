@@ -37,6 +37,9 @@ from .se2 import Pose2, yaw_of_quaternion
 #: the robot's clock: odometry older than this, or a scan, stops the motion
 ODOM_TIMEOUT_S: Final = 1.0  # wall seconds without a new odometry sample
 SCAN_MAX_AGE_S: Final = 0.5  # robot seconds
+#: robot seconds a run waits, at rest, for both lidars' first scans (a goal that comes
+#: right after start-up, before the rear lidar's first scan, is not "stopped" scans)
+SCAN_WAIT_S: Final = 1.0
 #: no progress (m or rad) over this long ends a step as stalled
 STALL_S: Final = 3.0
 STALL_PROGRESS: Final = (0.005, math.radians(0.5))
@@ -147,6 +150,20 @@ class BaseDriver:
             out.append(s.points)
         return np.concatenate(out)
 
+    def scans_missing(self, now: float) -> str:
+        """Which scans :meth:`points` lacks at ``now``, in words ("" if none)."""
+        out = []
+        for which in ("front", "rear"):
+            s = self.scan(which)
+            if s is None:
+                out.append(f"no scan from the {which} lidar yet")
+            elif now - s.stamp > SCAN_MAX_AGE_S:
+                out.append(
+                    f"the {which} lidar's scans stopped (the newest is {now - s.stamp:.2f} s "
+                    f"old; at most {SCAN_MAX_AGE_S:g} s)"
+                )
+        return "; ".join(out)
+
     # --- driving ----------------------------------------------------------------------
 
     def drive(self, vx: float, wz: float) -> None:
@@ -187,7 +204,7 @@ class BaseDriver:
         got = self.odometry()
         if got is None:
             return Outcome(False, "no odometry from the base", "failed")
-        t = got[0]
+        t = t_begin = got[0]
         for i, step in enumerate(steps):
             best, best_t = math.inf, t
             while True:
@@ -217,8 +234,12 @@ class BaseDriver:
                     )
                 if guard:
                     pts = self.points(t)
+                    if pts is None and t - t_begin < SCAN_WAIT_S:
+                        self.halt()  # at rest until both lidars have been heard
+                        best_t = t
+                        continue
                     if pts is None:
-                        return Outcome(False, "the lidar scans stopped", "failed")
+                        return Outcome(False, self.scans_missing(t), "failed")
                     d = blocked(pts, vx, wz, p)
                     if d is not None:
                         if vx != 0:
@@ -235,5 +256,13 @@ class BaseDriver:
                 try:
                     self.drive(vx, wz)
                 except CommandError as e:
-                    return Outcome(False, str(e), "failed")
+                    return Outcome(False, refusal(e), "failed")
         return Outcome(True)
+
+
+def refusal(e: CommandError) -> str:
+    """Why the base refused the navigation's own twist, for the goal's ``reason``: the
+    refusal names /control/cmd_vel, a command the client never sent, so only what
+    stopped the robot (a protective stop, a motor drop-out) is kept."""
+    _, sep, why = e.rule.partition(" refused: ")
+    return f"the base stopped: {why}" if sep else e.rule

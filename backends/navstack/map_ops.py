@@ -23,6 +23,7 @@ class MapOps:
         store: MapStore
         saving: str | None
         map_name: str | None
+        building: str | None
         mapping: bool
         localizing: bool
         loaded: str | None
@@ -48,7 +49,15 @@ class MapOps:
                 )
             if self.saving:
                 raise NavError(f"the map {self.saving!r} is being saved")
+            if name == self.building:
+                raise NavError(f"{name!r} is the map being built: pick another name")
+            # ruling 13: the name is for the next start_mapping; a run keeps its own
             self.map_name = name
+            if self.mapping:
+                return (
+                    f"the next map is saved as {name!r}; the map being built is still saved "
+                    f"as {self.building!r}"
+                )
             return f"the next map is saved as {name!r}"
 
     def start_mapping(self) -> str:
@@ -56,23 +65,24 @@ class MapOps:
             self.require("mapping_node")
             if self.mapping:
                 raise NavError(
-                    f"mapping runs already (map {self.map_name!r}); finish_mapping first"
+                    f"mapping runs already (map {self.building!r}); finish_mapping first"
                 )
             if not self.map_name:
                 raise NavError("no map name: call /mapping_node/set_map_name first")
             self._engine().call("start_mapping")
             self.localizing = False
             self.mapping = True
+            self.building, self.map_name = self.map_name, None
             self._map_odom = None
             self._built = None
-            return f"mapping started (map {self.map_name!r})"
+            return f"mapping started (map {self.building!r})"
 
     def finish_mapping(self) -> str:
         with self._lock:
             self.require("mapping_node")
-            if not self.mapping or not self.map_name:
+            if not self.mapping or not self.building:
                 raise NavError("mapping is not running: start_mapping first")
-            name = self.map_name
+            name = self.building
             self.saving = name
         try:
             grid: GridMap = self._engine().call("finish_mapping", timeout=120.0)
@@ -85,7 +95,7 @@ class MapOps:
             self.saving = None
             self._stop_estimators()
             self.mapping = False
-            self.map_name = None
+            self.building = None
             self._built = None
             self._map_changed.set()
         size = f"{grid.width} x {grid.height} cells at {grid.resolution} m"

@@ -41,6 +41,7 @@ from schemas import (
     Vector3,
 )
 
+from .base_driver import refusal
 from .goal_status import PATH, STATUS, GoalStatus
 from .se2 import Pose2, yaw_of_quaternion
 from .stack import NavError, NavStack
@@ -335,7 +336,7 @@ class Navigator(Provider):
         except CommandError as e:  # a protective stop: the goal cannot go on
             a = self._active
             if a is not None:
-                self._end(a.goal_id, "failed", str(e))
+                self._end(a.goal_id, "failed", refusal(e))
 
     def _publish_path(self, pts: Sequence[Sequence[float]]) -> None:
         stamp = self.hub.now()

@@ -80,7 +80,8 @@ class NavStack(MapOps, Provider):
         self.running: set[str] = set()
         self.localizing = False
         self.mapping = False
-        self.map_name: str | None = None  # set_map_name's
+        self.map_name: str | None = None  # set_map_name's: for the next start_mapping
+        self.building: str | None = None  # the name of the map the running mapping builds
         self.saving: str | None = None
         self.loaded: str | None = None
         self.loaded_grid: GridMap | None = None
@@ -324,9 +325,9 @@ class NavStack(MapOps, Provider):
             text = "stopped mapping_node"
             if self.mapping:
                 self._stop_estimators()
-                text += f"; the unfinished map {self.map_name!r} was discarded"
+                text += f"; the unfinished map {self.building!r} was discarded"
             self.mapping = False
-            self.map_name = None
+            self.map_name = self.building = None
             self._built = None
             self._map_changed.set()
             return text
