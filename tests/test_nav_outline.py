@@ -5,6 +5,7 @@ outline into a wall or the box. Fast: no MuJoCo, no gateway."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -58,6 +59,46 @@ def test_the_lattice_is_never_more_optimistic_than_the_outline() -> None:
         said = lat.free[k][rr[pick], cc[pick]]
         assert not (said & ~exact).any(), k
         assert said.sum() > 0.9 * exact.sum(), "the lattice is too pessimistic to be useful"
+
+
+def test_a_star_on_the_lattice_costs_what_dijkstra_does() -> None:
+    """The lattice's A* (the grid's cost-to-go as its heuristic, on the reweighted
+    graph) finds paths exactly as cheap as Dijkstra's over the whole lattice; and the
+    lattice of a new costmap version (the static layer's convolution kept, the obstacle
+    layer's convolved in a window) is the one convolved whole."""
+    from skimage.graph import MCP_Geometric
+
+    from backends.navstack.heading_lattice import K, _hits
+
+    cm = Costmap(room())
+    first = HeadingLattice(cm, padding=0.03, cost_weight=2.0, turn_cost=0.1)
+    box = (slice(68, 77), slice(100, 109))  # (1.6, 0.0): the 0.4 m box's cells
+    cm.obstacles[box] = True
+    cm._inflate()
+    lat = HeadingLattice(cm, padding=0.03, cost_weight=2.0, turn_cost=0.1, previous=first)
+    assert lat.static_hits is first.static_hits
+    whole = _hits(cm.static | cm.obstacles, cm.resolution, 0.03) < 0.5
+    assert (lat.free == (whole[:K] & ~cm.lethal[None])).all()
+    assert not lat.free[:, 68:77, 100:109].any()  # the box is in it
+
+    def cost(nodes: list[tuple[int, int, int]]) -> float:
+        n = lat.h * lat.w
+        ids = [k * n + r * lat.w + c for k, r, c in nodes]
+        return float(sum(lat.graph[a, b] for a, b in itertools.pairwise(ids)))
+
+    costs = 1.0 + 2.0 * cm.cost
+    costs[cm.lethal] = np.inf
+    for start, goal, k0 in (((0.1, 0.0), DOOR_GOAL[:2], 0), ((0.0, 1.5), (-1.6, -2.0), 2),
+                            ((4.0, 1.5), (0.5, -1.0), 4)):  # fmt: skip
+        s, g = cm.cell(*start), cm.cell(*goal)
+        assert s is not None and g is not None
+        to_goal, _ = MCP_Geometric(costs, fully_connected=True).find_costs([g])
+        h = to_goal * cm.resolution
+        plain = lat.search((k0, *s), g, 2 * h[s] + 1)
+        astar = lat.search((k0, *s), g, 2 * h[s] + 1, heuristic=h)
+        assert plain is not None and astar is not None
+        assert astar[0] == plain[0] and astar[-1][1:] == g
+        assert cost(astar) == pytest.approx(cost(plain), abs=1e-6), (start, goal)
 
 
 def test_the_plan_around_a_box_into_the_doorway_fits_the_outline() -> None:

@@ -15,12 +15,23 @@ do (the footprint checked at each of a set of headings), the search runs on
   where the outline is clear at every heading in ``[theta_k, theta_{k+1}]`` (the sweep);
 * clear means no occupied cell (static or obstacle layer) under the outline grown by
   ``padding`` and half a cell (the cells are squares): the occupied cells convolved
-  with the outline's mask (``scipy.signal.fftconvolve``), once per costmap version.
+  with the outline's mask (an FFT convolution, ``scipy.fft``). The convolution is
+  linear, so the static layer's is made once per costmap and kept by the next version's
+  lattice, and only the obstacle layer's cells are convolved anew, in a window around
+  them (a costmap change is the obstacle layer's: a few cells, not the map).
 
 Step costs are ``length (1 + cost_weight * cost)`` as in the 2D search, a turn costs
-``turn_cost`` m per 45 degrees; the search is Dijkstra's (``scipy.sparse.csgraph``) on
-that graph. The planner then shortens the result with the exact outline check
-(:meth:`~.costmap.Costmap.footprint_clear`).
+``turn_cost`` m per 45 degrees. The search is **A*** with the 2D search's cost-to-go
+as its heuristic (what Smac's Hybrid-A* calls the obstacle heuristic: the cheapest way
+to the goal for the disc, on the same step costs, so never more than the lattice's,
+which only removes moves and adds turns: admissible and consistent). A* is run as
+Dijkstra's algorithm (scipy's ``csgraph.dijkstra``, compiled) on the graph reweighted
+by the heuristic, ``w'(u, v) = w(u, v) + h(v) - h(u) >= 0``, whose shortest paths are
+the graph's and whose distances are A*'s ``f - h(start)``: bounded by a ``limit``
+that grows until the goal is reached, it settles only the nodes A* would expand (f
+below the bound), a few thousand where plain Dijkstra settled the whole lattice within
+twice the disc's cost. The planner then shortens the result with the exact outline
+check (:meth:`~.costmap.Costmap.footprint_clear`).
 """
 
 from __future__ import annotations
@@ -38,6 +49,14 @@ from scipy.sparse.csgraph import dijkstra
 from .costmap import ARMS_BOX, BASE_HALF, Costmap
 
 K: Final = 8
+#: the heuristic of a cell from which the disc cannot reach the goal: neither can the
+#: lattice (finite, so that the reweighted edges stay numbers, and beyond any bound)
+UNREACHABLE: Final = 1e6
+#: A*'s first bound on ``f - h(start)`` (m of path: the excess over the disc's way),
+#: and its growth while the goal is beyond it (a search costs what it settles: small
+#: steps waste little on a near goal, and a far one takes a few more)
+FIRST_BOUND: Final = 0.5
+BOUND_GROWTH: Final = 1.6
 #: the grid move of each heading, (d_row, d_col): row is y, col is x
 MOVES: Final = tuple(
     (round(math.sin(k * math.pi / 4)), round(math.cos(k * math.pi / 4))) for k in range(K)
@@ -78,7 +97,7 @@ def _masks(resolution: float, padding: float) -> tuple[NDArray[np.float64], ...]
     return tuple(a[::-1, ::-1].astype(np.float64) for a in out)
 
 
-@lru_cache(maxsize=4)
+@lru_cache(maxsize=16)
 def _spectra(
     shape: tuple[int, int], resolution: float, padding: float
 ) -> tuple[tuple[int, int], int, NDArray[np.complex128]]:
@@ -109,17 +128,62 @@ def _structure(h: int, w: int) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
     return out.ravel().astype(np.int32), indptr
 
 
-class HeadingLattice:
-    """The graph of one costmap version; :meth:`search` finds paths on it."""
+@lru_cache(maxsize=4)
+def _sources(h: int, w: int) -> NDArray[np.intp]:
+    """The source node of each edge of :func:`_structure`'s layout."""
+    return np.repeat(np.arange(K * h * w, dtype=np.intp), 3)
 
-    def __init__(self, cm: Costmap, padding: float, cost_weight: float, turn_cost: float) -> None:
+
+#: an obstacle window's sides are rounded up to this many cells (few FFT sizes, cached)
+WINDOW_STEP: Final = 16
+
+
+def _hits(occ: NDArray[np.bool_], resolution: float, padding: float) -> NDArray[np.float64]:
+    """(2K, rows, cols): how many occupied cells of ``occ`` lie under the outline at
+    each heading (then each sweep) placed at each cell; > 0.5 is a collision."""
+    h, w = occ.shape
+    size, m, spectra = _spectra((h, w), resolution, padding)
+    out: NDArray[np.float64] = sfft.irfft2(
+        sfft.rfft2(occ.astype(np.float64), size)[None] * spectra, size
+    )[:, m : m + h, m : m + w]
+    return out
+
+
+class HeadingLattice:
+    """The graph of one costmap version; :meth:`search` finds paths on it. ``previous``,
+    the lattice of an earlier version of the same costmap, lends its static layer's
+    convolution."""
+
+    def __init__(
+        self,
+        cm: Costmap,
+        padding: float,
+        cost_weight: float,
+        turn_cost: float,
+        previous: HeadingLattice | None = None,
+    ) -> None:
         self.cm = cm
         self.version = cm.version
         h, w = cm.shape
         self.h, self.w = h, w
-        occ = (cm.static | cm.obstacles).astype(np.float64)
-        size, m, spectra = _spectra((h, w), cm.resolution, padding)
-        hits = sfft.irfft2(sfft.rfft2(occ, size)[None] * spectra, size)[:, m : m + h, m : m + w]
+        self.padding = padding
+        self.static_hits: NDArray[np.float64] = (
+            previous.static_hits
+            if previous is not None and previous.cm is cm and previous.padding == padding
+            else _hits(cm.static, cm.resolution, padding)
+        )
+        hits = self.static_hits
+        rr, cc = np.nonzero(cm.obstacles & ~cm.static)
+        if len(rr):
+            m = _masks(cm.resolution, padding)[0].shape[0] // 2
+            r0, c0 = max(int(rr.min()) - m, 0), max(int(cc.min()) - m, 0)
+            r1, c1 = min(int(rr.max()) + m + 1, h), min(int(cc.max()) + m + 1, w)
+            wh, ww = (-(-(r1 - r0) // WINDOW_STEP) * WINDOW_STEP,
+                      -(-(c1 - c0) // WINDOW_STEP) * WINDOW_STEP)  # fmt: skip
+            win = np.zeros((wh, ww), np.bool_)
+            win[: r1 - r0, : c1 - c0] = cm.obstacles[r0:r1, c0:c1]
+            hits = hits.copy()
+            hits[:, r0:r1, c0:c1] += _hits(win, cm.resolution, padding)[:, : r1 - r0, : c1 - c0]
         clear = hits < 0.5
         self.free = clear[:K] & ~cm.lethal[None]
         sweep = clear[K:]
@@ -149,19 +213,49 @@ class HeadingLattice:
         return round(yaw / (math.pi / 4)) % K
 
     def search(
-        self, start: tuple[int, int, int], goal: tuple[int, int], limit: float = np.inf
+        self,
+        start: tuple[int, int, int],
+        goal: tuple[int, int],
+        limit: float = np.inf,
+        heuristic: NDArray[np.float64] | None = None,
     ) -> list[tuple[int, int, int]] | None:
         """The cheapest node path (heading, row, col) from ``start`` to ``goal``'s cell
-        at any heading, None when there is none costing less than ``limit``."""
+        at any heading, None when there is none costing less than ``limit``.
+
+        ``heuristic`` (rows x cols, m; inf where the goal cannot be reached) is a
+        consistent lower bound of each cell's cost to the goal: with it the search is
+        A* (see the module), without it Dijkstra's over everything below ``limit``."""
         n = self.h * self.w
         s = start[0] * n + start[1] * self.w + start[2]
-        dist, pred = dijkstra(
-            self.graph, directed=True, indices=s, return_predecessors=True, limit=limit
-        )
         g = goal[0] * self.w + goal[1]
-        ends = dist[g::n]
-        best = int(np.argmin(ends))
-        if not np.isfinite(ends[best]):
+        graph, bounds = self.graph, [limit]
+        if heuristic is not None:
+            hv = np.where(np.isfinite(heuristic), heuristic, UNREACHABLE).ravel()
+            if hv[start[1] * self.w + start[2]] >= UNREACHABLE:
+                return None
+            node_h = np.tile(hv, K)
+            data = self.graph.data + node_h[self.graph.indices] - node_h[_sources(self.h, self.w)]
+            np.maximum(data, 0.0, out=data)  # rounding: the heuristic is consistent
+            graph = sparse.csr_matrix((data, self.graph.indices, self.graph.indptr),
+                                      shape=self.graph.shape)  # fmt: skip
+            budget = limit - float(node_h[s])
+            bounds = []
+            b = FIRST_BOUND
+            while b < budget:
+                bounds.append(b)
+                b *= BOUND_GROWTH
+            bounds.append(budget)
+        for bound in bounds:
+            if bound < 0:
+                return None
+            dist, pred = dijkstra(
+                graph, directed=True, indices=s, return_predecessors=True, limit=bound
+            )
+            ends = dist[g::n]
+            best = int(np.argmin(ends))
+            if np.isfinite(ends[best]):
+                break
+        else:
             return None
         node = best * n + g
         out = []

@@ -110,12 +110,14 @@ class GlobalPlanner:
         costs = 1.0 + self.params.cost_weight * cm.cost
         costs[cm.lethal] = np.inf
         mcp = MCP_Geometric(costs, fully_connected=True)
-        cum, _ = mcp.find_costs([s_free], [g])
-        if not np.isfinite(cum[g]):
+        # from the goal, over the whole map: every cell's cost to go, the lattice's
+        # heuristic (the start's way is traced back from the same search)
+        to_goal, _ = mcp.find_costs([g])
+        if not np.isfinite(to_goal[s_free]):
             raise PlanError(
                 f"no collision-free path to {_where(*goal)}: it is enclosed by obstacles"
             )
-        cells = np.asarray(mcp.traceback(g), np.intp)
+        cells = np.asarray(mcp.traceback(s_free), np.intp)[::-1]
         pts = cm.centre(cells)
         pts[0] = start if s_free == s else pts[0]
         pts[-1] = goal
@@ -125,8 +127,9 @@ class GlobalPlanner:
         self.last_search = "grid"
         if not fits:
             # the outline's path is longer than the disc's, but not by twice
-            limit = 2.0 * float(cum[g]) * cm.resolution + 1.0
-            found = self._on_lattice(cm, start, s_free, g, goal, start_yaw, limit)
+            heuristic = to_goal * cm.resolution
+            limit = 2.0 * float(heuristic[s_free]) + 1.0
+            found = self._on_lattice(cm, start, s_free, g, goal, start_yaw, limit, heuristic)
             if found is not None:
                 path = found
                 self.last_search = "lattice"
@@ -143,6 +146,7 @@ class GlobalPlanner:
         goal: tuple[float, float],
         start_yaw: float | None,
         limit: float,
+        heuristic: F64 | None = None,
     ) -> F64 | None:
         """The path found on the heading lattice and shortened, None when the lattice
         has none (the grid's path then stands: the controller's checks stop the base
@@ -150,14 +154,16 @@ class GlobalPlanner:
         pr = self.params
         lat = self._lattice
         if lat is None or lat.cm is not cm or lat.version != cm.version:
-            lat = self._lattice = HeadingLattice(cm, pr.padding, pr.cost_weight, pr.turn_cost)
+            lat = self._lattice = HeadingLattice(
+                cm, pr.padding, pr.cost_weight, pr.turn_cost, previous=lat
+            )
         yaw = start_yaw if start_yaw is not None else 0.0
         k0 = lat.heading_of(yaw)
         order = sorted(range(len(lat.free)), key=lambda k: abs(wrap((k - k0) * math.pi / 4)))
         first = [k for k in order if lat.free[k][s_free]]
         if not first:
             return None
-        nodes = lat.search((first[0], *s_free), g, limit)
+        nodes = lat.search((first[0], *s_free), g, limit, heuristic)
         if nodes is None:
             return None
         cells: list[tuple[int, int]] = []
@@ -227,9 +233,10 @@ class GlobalPlanner:
             worst = np.maximum.accumulate(cost_at[i:])
             seg = self._segment_costs(cm, pts[i], pts[i + 1 :])
             seg[0] = 0.0  # the path's own next step is always a candidate
+            fan = _TurnFan(cm, pts[i], arrive, self.params) if arrive is not None else None
             for j in np.flatnonzero(seg <= worst[1:] + 1e-6)[::-1] + i + 1:
                 h = _heading(pts[i], pts[j])
-                if arrive is not None and not self._turn_clear(cm, pts[i], arrive, h):
+                if fan is not None and not fan.clear_to(h):
                     continue
                 # the lattice's heading at j has a way on that fits: the turn to it
                 # must fit too (the grid's next step promises nothing: there the turn
@@ -294,6 +301,49 @@ class GlobalPlanner:
             t = np.arange(1, n + 1, dtype=np.float64)[:, None] / n
             out.append(a[None] + t * (b - a)[None])
         return np.vstack(out)
+
+
+class _TurnFan:
+    """The turns on the spot at ``p`` from heading ``h0``, checked as the string pull
+    asks for them: the headings ``h0 +- m turn_step`` each way are checked once, a batch
+    at a time, and remembered (the pull tries many turns from one point, all from the
+    same heading), then the turn's own last heading; as :meth:`GlobalPlanner.
+    _turn_clear`, no sampled heading more than ``turn_step`` from the next."""
+
+    def __init__(self, cm: Costmap, p: F64, h0: float, params: PlannerParams) -> None:
+        self.cm, self.p, self.h0 = cm, p, h0
+        self.step, self.padding = params.turn_step, params.padding
+        self.clear = [0, 0]  # each way (left, right): samples 1..clear[d] are clear
+        self.blocked: list[int | None] = [None, None]  # the first blocked sample, if known
+        self.start_ok: bool | None = None
+
+    def _poses(self, th: F64) -> F64:
+        n = len(th)
+        return np.stack([np.full(n, self.p[0]), np.full(n, self.p[1]), th], 1)
+
+    def clear_to(self, h1: float) -> bool:
+        dh = wrap(h1 - self.h0)
+        d = 0 if dh >= 0 else 1
+        need = max(0, math.ceil(abs(dh) / self.step - 1e-9) - 1)  # samples before h1
+        stop = self.blocked[d]
+        if stop is not None and need >= stop:
+            return False
+        if self.start_ok is None or need > self.clear[d]:
+            m = np.arange(self.clear[d] + 1, max(need, self.clear[d]) + 1, dtype=np.float64)
+            th = self.h0 + (1.0 if d == 0 else -1.0) * self.step * m
+            if self.start_ok is None:
+                th = np.append(th, self.h0)
+            ok = self.cm.footprint_clear(self._poses(th), self.padding)
+            if self.start_ok is None:
+                self.start_ok, ok = bool(ok[-1]), ok[:-1]
+            if len(ok) and not ok.all():
+                first = self.clear[d] + 1 + int(np.argmin(ok))
+                self.blocked[d], self.clear[d] = first, first - 1
+                return False
+            self.clear[d] += len(ok)
+        if not self.start_ok:
+            return False
+        return bool(self.cm.footprint_clear(self._poses(np.array([h1])), self.padding)[0])
 
 
 def _heading(a: F64, b: F64) -> float:
