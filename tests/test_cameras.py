@@ -368,6 +368,45 @@ def test_every_camera_topic(sim_with_cameras: Any) -> None:
     assert (doc.left.width, doc.left.height) == (eye.width, eye.height)
 
 
+@pytest.mark.slow
+def test_the_head_pairs_jpeg_comes_when_one_eye_was_watched_first(tmp_path: Path) -> None:
+    """The pair's JPEG needs both eyes of one instant. An eye watched on its own runs on
+    its own schedule; a JPEG subscriber that came later woke the other eye out of phase,
+    the two were never due in the same round, and no JPEG came (0-1 in 4 s while the
+    left eye sent 10, at 2 Hz; the check through the front gateway missed it one run in
+    three)."""
+    port = free_port()
+    backend = SimBackend(speed=1.0, cameras=parse_overrides(["all=64x48@2", "resize=32x24"]))
+    gw = Gateway(backend, listen=[locator(port)], state_dir=tmp_path)
+    try:
+        assert backend.cameras is not None
+        backend.cameras.wait_ready()
+        period = 1.0 / backend.cameras.rig.camera("left_eye").rate
+        with open_session("client", connect=[locator(port)]) as s:
+            left: list[float] = []
+            jpegs: list[float] = []
+            sub_left = s.declare_subscriber(
+                "camera/left_eye", lambda smp: left.append(backend.robot.time)
+            )
+            assert wait_until(lambda: len(left) >= 2, timeout=30)
+            # half a period after a left frame: the right eye starts out of its phase
+            t_mid = left[-1] + period / 2
+            assert wait_until(lambda: backend.robot.time >= t_mid, timeout=30)
+            sub_jpeg = s.declare_subscriber(
+                "camera/kfc_compressed", lambda smp: jpegs.append(backend.robot.time)
+            )
+            try:
+                n = len(left)
+                assert wait_until(lambda: len(jpegs) >= 3, timeout=30), (
+                    f"{len(jpegs)} JPEGs while the left eye sent {len(left) - n} frames"
+                )
+            finally:
+                sub_jpeg.undeclare()
+                sub_left.undeclare()
+    finally:
+        gw.close()
+
+
 def test_frames_doc_gives_the_rigs_poses() -> None:
     """docs/frames.md's camera table is the rig's data (wrists given in ``*_ft``)."""
     text = (ROOT / "docs" / "frames.md").read_text(encoding="utf-8")

@@ -41,19 +41,6 @@ EXPECTED_DIFFER: dict[str, str] = {
         "document's ranges only (skipped)"
     ),
 }
-#: the head pair's JPEG: rendered on demand, it crosses the bridge, DDS and the front
-#: gateway; in a clean-clone run (load 2-4) no frame arrived within the check's sampling
-#: window through the front gateway, while the stand-in's own passed (issue 20 stays
-#: open for it)
-_KFC = (
-    "/camera/kfc_compressed through the front gateway: no frame within the sampling "
-    "window in a clean-clone run at load 2-4 (on demand, three hops)"
-)
-EXPECTED_DIFFER |= {
-    "endpoints./camera/kfc_compressed": _KFC,
-    "rates./camera/kfc_compressed": _KFC,
-    "sensors.images": _KFC,
-}
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +86,12 @@ def test_rgw_check_passes_the_same_checks_on_the_front_gateway(standin: StandIn)
     failed = {n for n, st in status["front"].items() if st == "fail"}
     # (a tolerated difference may fail here and pass there: it is listed above)
     assert failed - EXPECTED_DIFFER.keys() <= {n for n, st in status["sim"].items() if st == "fail"}
-    assert not any(n.startswith(("wholebody.", "base.", "joints.", "hands.")) for n in failed)
+    moving = {
+        n: detail(reports, n)
+        for n in failed
+        if n.startswith(("wholebody.", "base.", "joints.", "hands."))
+    }
+    assert not moving, moving
     print(f"rgw check through the front gateway: {len(status['front'])} checks, failed {failed}")
     assert reports["front"]["backend"] == "ros2" and reports["sim"]["backend"] == "mujoco"
     assert "wholebody.move_primary" in status["front"] and "base.drive" in status["front"]

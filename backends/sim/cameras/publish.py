@@ -202,6 +202,11 @@ class CameraServer:
                 continue
             wall_ns = time.time_ns()
             due = [c for c in active if t >= c.next_due]
+            if self.jpeg.matched and (self.left in due) != (self.right in due):
+                # the pair's JPEG needs both eyes of one instant: an eye watched alone
+                # first runs on its own schedule, and the other, woken later, would
+                # never be due in the same round; rendered together, they share one
+                due += [c for c in (self.left, self.right) if c not in due]
             if due:
                 mujoco.mj_kinematics(m, d)
                 mujoco.mj_camlight(m, d)
