@@ -24,7 +24,7 @@ from typing import Any
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node as RosNode
 
 log = logging.getLogger("robot_gateway.ros2_backend")
@@ -43,6 +43,24 @@ OnChange = Callable[[str, bool, frozenset[str]], None]
 
 class GraphError(RuntimeError):
     """The backend cannot join the robot's ROS 2 graph (rclpy's reason in the message)."""
+
+
+def _executor(context: Context, threads: int) -> Executor:
+    """rclpy's EventsExecutor (C++, events from the middleware) where this rclpy has it,
+    else a MultiThreadedExecutor of ``threads``.
+
+    The front gateway subscribes to every topic of the robot and is a client of every
+    service and action (about 150 entities): the MultiThreadedExecutor rebuilds its wait
+    set from all of them in Python for each callback it runs, and fell behind the
+    stand-in's 800 messages a second (joint feedback 530 ms late and a third of it lost
+    at a load of 8; 1.5 ms and 99 % with the EventsExecutor in the same minutes,
+    docs/performance.md). No callback of this backend blocks (calls and goals wait on
+    their futures in Zenoh's threads), so one executor thread serves them all."""
+    try:
+        from rclpy.experimental.events_executor import EventsExecutor
+    except ImportError:  # an rclpy before Jazzy's
+        return MultiThreadedExecutor(num_threads=threads, context=context)
+    return EventsExecutor(context=context)
 
 
 class Graph:
@@ -86,7 +104,7 @@ class Graph:
         self._changed_at = self._probed_at = 0.0
         self._nodes_of: dict[str, frozenset[str]] = {}
         self.on_change: OnChange | None = None
-        self.executor = MultiThreadedExecutor(num_threads=threads, context=self.context)
+        self.executor = _executor(self.context, threads)
         self.executor.add_node(self.node)
         self._spinner = threading.Thread(target=self._spin, name="ros2-backend-spin", daemon=True)
         self._watcher = threading.Thread(target=self._watch, name="ros2-backend-graph", daemon=True)

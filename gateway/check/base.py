@@ -106,6 +106,31 @@ def _drive(ctx: Context, vx: float, seconds: float) -> Any:
                 last = now
 
 
+def _drive_back(ctx: Context, start: tuple[float, float, float], limit_s: float) -> None:
+    """Drive backwards at SPEED, paced by odometry at 10 Hz of robot time, until the base
+    is no longer ahead of ``start`` along its heading (or ``limit_s`` of robot time).
+
+    Closed on odometry rather than timed: through a gateway in front of the robot, on a
+    loaded machine, commands and odometry arrive late by tens of ms and a timed drive
+    back does not undo a timed drive out (the two meet the base's cmd_vel watchdog at
+    different moments); the robot's own accuracy is what this asks about."""
+    cos, sin = math.cos(start[2]), math.sin(start[2])
+    with ctx.robot.subscribe(ODOM, keep=1) as sub:
+        t0 = last = 0
+        while True:
+            msg = sub.wait(ctx.options.timeout)
+            now = stamp_ns(msg)
+            t0 = t0 or now
+            x, y, _ = _pose(msg)
+            ahead = (x - start[0]) * cos + (y - start[1]) * sin
+            # stop short by what the base covers while a command is on its way
+            if ahead <= SPEED * 0.05 or now - t0 >= limit_s * 1e9:
+                return
+            if now - last >= 0.1e9:
+                ctx.robot.publish(CMD_VEL, {"linear": {"x": -SPEED}})
+                last = now
+
+
 def _at_rest(ctx: Context, within_s: float) -> tuple[bool, float]:
     """Whether odometry says the base is at rest within ``within_s`` of robot time, and
     how long (robot time) it took."""
@@ -125,8 +150,8 @@ def _at_rest(ctx: Context, within_s: float) -> tuple[bool, float]:
 
 @check("base.drive", f"{B} (cmd_vel)", base=True)
 def drive(ctx: Context) -> str:
-    """The base drives forward at 0.1 m/s for 1 s of robot time and back the same way,
-    ending within 3 cm of where it started (odometry)."""
+    """The base drives forward at 0.1 m/s for 1 s of robot time, then back at the same
+    speed until odometry says it is where it started, ending within 3 cm of it."""
     ctx.need_motion(CMD_VEL, ODOM)
     start = _pose(ctx.robot.next(ODOM, timeout=ctx.options.timeout))
     try:
@@ -134,7 +159,7 @@ def drive(ctx: Context) -> str:
         ctx.robot.publish(CMD_VEL, {})
         _at_rest(ctx, WATCHDOG_S)
         mid = _pose(ctx.robot.next(ODOM, timeout=ctx.options.timeout))
-        _drive(ctx, -SPEED, DRIVE_S)
+        _drive_back(ctx, start, 2 * DRIVE_S)
     finally:
         ctx.robot.publish(CMD_VEL, {})
     _at_rest(ctx, WATCHDOG_S)
