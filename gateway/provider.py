@@ -171,6 +171,12 @@ class Backend(Provider):
         publishes ``tf`` and ``tf_static`` and serves the URDF (``gateway/tf.py``)."""
         return None
 
+    def robot_description(self) -> str | None:
+        """The robot's URDF as the robot itself gives it, for a backend without a
+        :meth:`frame_tree` (the robot's own ``/robot_description``, say): the gateway
+        serves it on ``_gateway/robot_description``; None while there is none yet."""
+        return None
+
     def companions(self, state_dir: Path | None) -> list[Provider]:
         """Providers that come with this robot (the simulator's navigation stack, say),
         given the gateway's state directory."""

@@ -34,6 +34,7 @@ from schemas import (
     EndpointInfo,
     GatewayInfo,
     ServiceType,
+    String,
     Time,
     message_type,
     served,
@@ -125,6 +126,10 @@ class Gateway:
         self._declare()
         tree = backend.frame_tree()
         self._tf = TfPublisher(self.node, tree, self.now) if tree is not None else None
+        if tree is None:
+            self.node.queryable(
+                gateway_key("robot_description", namespace), self._on_robot_description
+            )
         try:
             self._start_providers()
         except BaseException:  # a part that did not start: nothing is left running
@@ -298,6 +303,20 @@ class Gateway:
             return self._provider(e).execute(e.name, goal)
 
         return execute
+
+    def _on_robot_description(self, query: Any, _payload: bytes, fmt: Format) -> None:
+        urdf = self.backend.robot_description()
+        if urdf is None:
+            self.node.reply_err(
+                query,
+                "unavailable",
+                "_gateway/robot_description: the robot has given no URDF yet "
+                "(its /robot_description)",
+                "",
+                fmt,
+            )
+        else:
+            self.node.reply(query, String(data=urdf), fmt)
 
     def _start_providers(self) -> None:
         for p in self.providers:

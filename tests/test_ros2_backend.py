@@ -22,7 +22,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 import schemas as S
-from gateway.client import connect
+from gateway.client import Robot, connect
 from gateway.transport import ServiceError
 from gateway.transport.keys import gateway_key
 from schemas.navigation import NavigationStatus
@@ -96,6 +96,19 @@ def test_front_gateway_serves_the_robot_under_the_same_keys(standin: StandIn) ->
         assert type(via_front) is type(via_sim)
         assert list(via_front.name) == list(S.JOINT_NAMES) == list(via_sim.name)
         assert via_front.header.stamp.sec > 0  # the robot's stamps, as they come
+
+        # the URDF, as the robot's /robot_description gives it (rgw check reads the
+        # joints' limits from it; Foxglove the robot's shape)
+        key = gateway_key("robot_description", "")
+
+        def urdf(robot: Robot) -> str | None:
+            try:
+                return robot.node.query(key, S.String, timeout=5).data
+            except ServiceError:
+                return None
+
+        assert wait_until(lambda: urdf(front) is not None, timeout=30)
+        assert urdf(front) == urdf(sim) and "<robot" in (urdf(front) or "")
 
 
 def test_the_dead_man_holds_the_robot_through_the_front_gateway(standin: StandIn) -> None:

@@ -35,11 +35,6 @@ EXPECTED_DIFFER: dict[str, str] = {
         "result and the first frame cross the hop's extra legs on a loaded machine: the "
         "frames then meet 'no stream is open'"
     ),
-    "joints.limits": (
-        "the front gateway serves no _gateway/robot_description yet (the robot's "
-        "/robot_description is not relayed into that queryable): checked against the "
-        "document's ranges only (skipped)"
-    ),
 }
 
 

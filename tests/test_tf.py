@@ -112,3 +112,16 @@ def test_sim_viewer_without_a_display_says_so() -> None:
     assert out.returncode == 8  # cannot serve (issue 26: it was 2, usage)
     assert "--viewer needs a display" in out.stderr and "rgw view" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_a_robot_without_a_urdf_says_so_on_the_robot_description(tmp_path: Path) -> None:
+    """A backend with no frame tree and no URDF of its own (yet): the query gets an
+    ``unavailable`` error naming what is missing, not silence."""
+    from gateway.provider import NullBackend
+
+    ep = locator(free_port())
+    with Gateway(NullBackend(), listen=[ep], state_dir=tmp_path), connect(ep, timeout=20) as robot:
+        reply = next(iter(robot.node.session.get("_gateway/robot_description?encoding=json")))
+        assert reply.err is not None
+        err = msgspec.json.decode(reply.err.payload.to_bytes())
+        assert err["code"] == "unavailable" and "/robot_description" in err["message"]

@@ -7,7 +7,8 @@ of the interface packages (``rgw ros2-interfaces install``):
 
 * topics the robot publishes onto Zenoh, commands onto ROS (:mod:`.topics`);
 * services (:mod:`.services`) and actions (:mod:`.actions`) forwarded;
-* ``/tf`` and ``/tf_static`` as the robot publishes them.
+* ``/tf`` and ``/tf_static`` as the robot publishes them, and its URDF
+  (``/robot_description``) on ``_gateway/robot_description``.
 
 The gateway in front (``gateway.server.Gateway``) does everything of its own before a
 relay sees a message: size first, then the schemas' checks, ``--read-only``, the
@@ -92,6 +93,7 @@ class Ros2Backend(Backend):
         self._finished_id = 0
         self._finished_cv = threading.Condition()
         self._static_sent = 0.0
+        self._urdf: str | None = None
 
     def ros_name(self, e: Endpoint) -> str:
         return self.graph.ros_name(e.served_name(self.ros_names))
@@ -115,6 +117,7 @@ class Ros2Backend(Backend):
             )
         hub.tap(STATE, self._on_state)
         self._relay_tf(hub)
+        self._follow_description()
         self.graph.on_change = self._changed
         self.graph.every_look(self.base_goals.tick)
         self.graph.every_look(self._repeat_static)
@@ -155,6 +158,28 @@ class Ros2Backend(Backend):
             self._keep.append(
                 self.graph.node.create_subscription(cls, self.graph.ros_name(topic), on_tf, qos)
             )
+
+    def _follow_description(self) -> None:
+        """The robot's ``/robot_description`` (std_msgs/String, latched, as
+        robot_state_publisher gives it), kept for ``_gateway/robot_description``: what
+        ``rgw check`` reads the joints' limits from, and Foxglove the robot's shape."""
+        try:
+            cls = ros_class("std_msgs/msg/String")
+        except InterfaceMissing as err:
+            self.skipped["/robot_description"] = str(err)
+            return
+
+        def on_description(msg: Any) -> None:
+            self._urdf = str(msg.data)
+
+        self._keep.append(
+            self.graph.node.create_subscription(
+                cls, self.graph.ros_name("/robot_description"), on_description, LATCHED
+            )
+        )
+
+    def robot_description(self) -> str | None:
+        return self._urdf
 
     def _on_state(self, msg: Any) -> None:
         with self._finished_cv:

@@ -20,7 +20,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Final
 
 import rclpy
 from rclpy.context import Context
@@ -29,6 +29,8 @@ from rclpy.node import Node as RosNode
 
 log = logging.getLogger("robot_gateway.ros2_backend")
 
+#: How rmw names a node whose name it does not know (yet, or any more).
+UNKNOWN_NODE: Final = "_NODE_NAME_UNKNOWN_"
 #: Seconds between two looks at the graph.
 PERIOD = 0.1
 #: Seconds after a node came or went during which every look probes every endpoint.
@@ -193,8 +195,13 @@ class Graph:
             if now != self._state.get(name):
                 self._state[name] = now
                 changes.append((name, now))
-            if isinstance(seen, frozenset) and seen:
-                self._nodes_of[name] = seen
+            if isinstance(seen, frozenset):
+                # a node killed without a goodbye keeps its endpoints until its lease
+                # ends, but rmw may name it _NODE_NAME_UNKNOWN_ meanwhile: the event
+                # that it left names the node as it was last known
+                named = frozenset(n for n in seen if UNKNOWN_NODE not in n)
+                if named:
+                    self._nodes_of[name] = named
         if self.on_change is not None and self._looked:  # the first look is the start
             for name, now in changes:
                 # the nodes that served it, where the graph says (topics), else those
