@@ -39,7 +39,8 @@ from .connection import open_node
 #: every gateway's liveliness token and info queryable, whatever its namespace
 ALIVE_KEYS: Final = "**/_gateway/alive"
 INFO_KEYS: Final = "**/_gateway/info"
-_SUFFIX: Final = ("_gateway", "alive")
+#: how many times :class:`Fleet` asks a new token's info before it gives up on it
+ASK_TRIES: Final = 3
 
 
 @dataclass(frozen=True)
@@ -169,6 +170,7 @@ class Fleet:
         self._lock = threading.Lock()
         self._robots: dict[str, FleetRobot] = {}
         self._present: set[str] = set()
+        self._tries: dict[str, int] = {}
         self._events: queue.Queue[FleetEvent | None] = queue.Queue()
         # Info is asked off Zenoh's thread (a query from a callback would wait on it).
         self._asks: queue.Queue[str | None] = queue.Queue()
@@ -241,8 +243,16 @@ class Fleet:
             except zenoh.ZError:
                 return  # the session closed under the query
             with self._lock:
-                if found is None or ns not in self._present:
-                    continue  # it left meanwhile, or did not answer (left soon)
+                if ns not in self._present:
+                    continue  # it left meanwhile
+                if found is None:
+                    # a gateway that holds its token answers its info; one busy starting
+                    # may miss a timeout: ask again, a few times (then it stays unlisted)
+                    tries = self._tries[ns] = self._tries.get(ns, 0) + 1
+                    if tries < ASK_TRIES:
+                        self._asks.put(ns)
+                    continue
+                self._tries.pop(ns, None)
                 before = self._robots.get(ns)
                 self._robots[ns] = found
             if before is None:
