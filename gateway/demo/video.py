@@ -2,12 +2,13 @@
 
 LeRobot reads a frame by its timestamp (``from_timestamp`` of the episode in the file
 plus the row's ``timestamp``), so frame ``k`` gets the presentation time ``k / fps``
-exactly: the time base is ``1 / fps`` and the pts is the frame's index. LeRobot
-encodes with ``libsvtav1``, ``yuv420p``, a keyframe every 2 frames (``g=2``) and
-``crf=30``; the PyAV wheels here may lack SVT-AV1, so :func:`video_codec` takes the
-first of AV1, H.264 and MPEG-4 that this FFmpeg can encode (all of them decode with
-PyAV and torchcodec, lerobot's two decoders), with the same short GOP so a seek lands
-on the frame asked for.
+exactly: frames are stamped in a time base of ``1 / fps`` with their index as pts
+(kept apart from the stream's, which the MP4 muxer changes to 1/15360 once it writes
+the header). The encoder is LeRobot's default, SVT-AV1 (``libsvtav1``, ``yuv420p``, a
+keyframe every 2 frames ``g=2``, ``crf`` 30) with one thread per camera (``lp=1``, what
+LeRobot's ``encoder_threads`` sets; SVT-AV1 starts ~20 otherwise, on a shared 2-core
+machine); where the FFmpeg build lacks it, H.264 (libx264, ``ultrafast``) or MPEG-4
+with the same GOP. LeRobot decodes all three with PyAV and torchcodec.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ import av
 import numpy as np
 import numpy.typing as npt
 
-#: The encoders tried, best first (LeRobot's default first).
-CODECS: Final = ("libsvtav1", "libaom-av1", "libx264", "h264", "libopenh264", "mpeg4")
+#: The encoders tried, in order.
+CODECS: Final = ("libsvtav1", "libx264", "mpeg4")
 #: LeRobot's encoder settings that every codec here understands.
 GOP: Final = 2
 PIX_FMT: Final = "yuv420p"
@@ -61,13 +62,15 @@ class VideoWriter:
         self._out: Any = av.open(str(part), "w", format="mp4")
         options = {"g": str(GOP)}
         if self.codec == "libsvtav1":
-            options.update(crf="30", preset="12")
-        elif self.codec in ("libx264",):
-            options.update(crf="23", preset="ultrafast")
+            os.environ.setdefault("SVT_LOG", "1")  # its log at errors only
+            options.update({"crf": "30", "preset": "12", "svtav1-params": "lp=1"})
+        elif self.codec == "libx264":
+            options.update(crf="23", preset="ultrafast", threads="1")
         stream: Any = self._out.add_stream(self.codec, rate=fps, options=options)
         stream.width, stream.height, stream.pix_fmt = width, height, PIX_FMT
-        stream.time_base = Fraction(1, fps)
-        if self.codec in ("mpeg4", "h264"):
+        self.time_base = Fraction(1, fps)
+        stream.time_base = self.time_base
+        if self.codec == "mpeg4":
             stream.bit_rate = max(200_000, width * height * fps // 4)
         stream.gop_size = GOP
         self._stream = stream
@@ -83,7 +86,7 @@ class VideoWriter:
         frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
         frame = frame.reformat(format=PIX_FMT)
         frame.pts = self.frames
-        frame.time_base = self._stream.time_base
+        frame.time_base = self.time_base
         for packet in self._stream.encode(frame):
             self._out.mux(packet)
         self.frames += 1
