@@ -2,7 +2,7 @@
 PY ?= .venv/bin/python
 VENV ?= .venv
 
-.PHONY: install test test-fast lint typecheck docs bench serve clean check
+.PHONY: install test test-fast lint typecheck docs bench serve clean check lerobot-check
 
 $(VENV)/bin/python:
 	python3 -m venv $(VENV)
@@ -43,6 +43,22 @@ bench:
 
 serve:
 	$(VENV)/bin/rgw sim
+
+# lerobot itself against robot-gateway (docs/lerobot.md; not in .ci/run: it installs
+# lerobot and torch, several GB, into a Python 3.12 venv of its own)
+LEROBOT_VENV ?= .venv-lerobot
+LEROBOT_PORT ?= 7461
+lerobot-check:
+	test -x $(LEROBOT_VENV)/bin/python || python3.12 -m venv $(LEROBOT_VENV)
+	$(LEROBOT_VENV)/bin/pip install -q "lerobot>=0.6" -e ".[demo]" -e lerobot_robot_rgw
+	rm -rf /tmp/rgw-lerobot-check && mkdir -p /tmp/rgw-lerobot-check
+	$(VENV)/bin/rgw sim --scene grasp --end-effector grippers --no-cameras \
+	  --listen tcp/127.0.0.1:$(LEROBOT_PORT) --state-dir /tmp/rgw-lerobot-check/sim & \
+	  SIM=$$!; trap "kill $$SIM" EXIT; \
+	  $(VENV)/bin/rgw demo script grasp /tmp/rgw-lerobot-check/ds --episodes 3 \
+	    -e tcp/127.0.0.1:$(LEROBOT_PORT) --timeout 60 && \
+	  $(LEROBOT_VENV)/bin/python lerobot_robot_rgw/check.py /tmp/rgw-lerobot-check/ds \
+	    tcp/127.0.0.1:$(LEROBOT_PORT)
 
 clean:
 	rm -rf build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -180,8 +180,9 @@ def timeout_of(args: argparse.Namespace) -> float:
     return DEFAULT_TIMEOUT if t is None else float(t)
 
 
-def connect(args: argparse.Namespace) -> Robot:
-    """The SDK's connection, after a fast probe; failures are one plain line."""
+def connect(args: argparse.Namespace, stop_on_loss: bool = False) -> Robot:
+    """The SDK's connection, after a fast probe; failures are one plain line.
+    ``stop_on_loss``: the dead-man (the robot holds if this process vanishes)."""
     locs = locators(args)
     timeout = timeout_of(args)
     t0 = time.monotonic()
@@ -195,6 +196,7 @@ def connect(args: argparse.Namespace) -> Robot:
             namespace=args.namespace,
             timeout=max(0.5, timeout - (time.monotonic() - t0)),
             config_file=args.zenoh_config,
+            stop_on_loss=stop_on_loss,
         )
     except ContractMismatch as e:
         raise CliError(f"{e.message}; use an rgw of the gateway's version", NO_GATEWAY) from None

@@ -13,11 +13,13 @@ import sys
 
 # One module a line, so engineers adding commands do not collide.
 from . import (
+    act,
     action_cmd,
     catalog_cmds,
     check,
     client_cmds,
     completion,
+    demo,
     doctor,
     fleet,
     nav,
@@ -58,6 +60,8 @@ MODULES = (
     top,
     teleop,
     record,
+    demo,
+    act,
     view,
     nav,
     urdf,

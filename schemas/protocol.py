@@ -23,7 +23,7 @@ from .joints import JOINT_NAMES
 from .std import Header, Time
 
 #: Version of the wire contract (WIRE.md); bumped on any incompatible change.
-CONTRACT_VERSION: Final = "1.22"
+CONTRACT_VERSION: Final = "1.23"
 
 # action_msgs/GoalStatus codes
 STATUS_UNKNOWN, STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING = 0, 1, 2, 3
@@ -273,6 +273,21 @@ class SimPlaceObstacle_Request(Strict):
             )
 
 
+class SimPlaceBox_Request(Strict):
+    """``_sim/place_box``: put the grasp scene's box, with its stand, at (``x``, ``y``) m
+    in the world turned by ``yaw`` rad, at rest, at once (what a scripted demonstrator
+    varies between episodes). The simulator checks that the scene has the box and that
+    the place is within reach of the right hand (docs/lerobot.md)."""
+
+    x: float = 0.35
+    y: float = -0.25
+    yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "yaw"):
+            check_finite_scalar(name, getattr(self, name))
+
+
 @message("robot_gateway/msg/SimCharging")
 class SimCharging(Lenient):
     """``_sim/charging`` (sim only, 10 Hz): whether the robot's charging contacts touch
@@ -327,6 +342,13 @@ SIM_KEYS: Final = (
         "place, move or park an obstacle the map does not have",
     ),
     SimKey(
+        "_sim/place_box",
+        "srv",
+        "SimPlaceBox_Request -> SimReply",
+        "1.23",
+        "put the grasp scene's box (and its stand) somewhere within reach, at rest",
+    ),
+    SimKey(
         "_sim/ground_truth",
         "pub",
         "geometry_msgs/msg/PoseStamped",
@@ -345,4 +367,5 @@ SIM_KEYS: Final = (
 SIM_REQUESTS: Final[dict[str, type[msgspec.Struct]]] = {
     "_sim/motor_dropout": SimMotorDropout_Request,
     "_sim/place_obstacle": SimPlaceObstacle_Request,
+    "_sim/place_box": SimPlaceBox_Request,
 }

@@ -30,12 +30,18 @@ from gateway.robot.parts import parse_end_effector
 from gateway.robot.urdf import FrameTree
 from gateway.supervisor import atomic_write
 from schemas import JOINT_NAMES, CommandError, Time
-from schemas.protocol import SimMotorDropout_Request, SimPlaceObstacle_Request, SimReply
+from schemas.protocol import (
+    SimMotorDropout_Request,
+    SimPlaceBox_Request,
+    SimPlaceObstacle_Request,
+    SimReply,
+)
 
 from . import world
 from .cameras import Rig, SimCameras
 from .charging import ChargingContacts
 from .chassis import MAX_WHEEL_SPEED, within_wheel_limit
+from .grasp_box import GraspBox
 from .obstacles import Obstacles
 from .periphery import PROVIDES as PERIPHERY
 from .periphery import Periphery
@@ -87,6 +93,7 @@ class SimBackend(RobotCore):
         self.periphery = Periphery(self.robot.model, self.robot.data, self.tools)
         self._cmd_vel_scaled: tuple[float, float] | None = None  # what was last said
         self.obstacles = Obstacles(self.robot.model, self.robot.data)
+        self.grasp_box = GraspBox(self.robot.model, self.robot.data, scene)
         self.charging = ChargingContacts(self.robot.model, self.robot.data)
         super().__init__(
             self.robot,
@@ -184,6 +191,7 @@ class SimBackend(RobotCore):
 
     def before_step(self, k: int, t: float) -> None:
         self.obstacles.apply()
+        self.grasp_box.apply()
         if k % 2 == 0:  # hands, grippers and wheels are servoed at 500 Hz
             self.periphery.update(t, 2 * self.robot.dt)
 
@@ -196,7 +204,16 @@ class SimBackend(RobotCore):
         return {
             "motor_dropout": (SimMotorDropout_Request, self._motor_dropout),
             "place_obstacle": (SimPlaceObstacle_Request, self._place_obstacle),
+            "place_box": (SimPlaceBox_Request, self._place_box),
         }
+
+    def _place_box(self, req: SimPlaceBox_Request) -> SimReply:
+        self.grasp_box.check(req.x, req.y, req.yaw)
+        self.grasp_box.place(req.x, req.y, req.yaw)
+        return SimReply(
+            success=True,
+            message=f"placed the box at ({req.x:g}, {req.y:g}) m, yaw {req.yaw:g} rad",
+        )
 
     def _motor_dropout(self, req: SimMotorDropout_Request) -> SimReply:
         self.controller.motor_dropout(JOINT_NAMES.index(req.joint), req.seconds)
