@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from gateway.client import GatewayError, connect, discover
+from gateway.client import ConnectionState, GatewayError, GatewayLost, connect, discover
 from schemas import GatewayInfo
 
 from .conftest import ROOT, free_port, wait_until
@@ -128,7 +128,9 @@ def _rgw(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
 
 
 def test_rgw_fleet_lists_every_robot_with_its_namespace_and_backend(site: FleetSite) -> None:
+    t0 = time.monotonic()
     out = _rgw("fleet", "-e", site.router, "--zenoh-config", site.config("fleet"), "--json")
+    print(f"rgw fleet --json: {time.monotonic() - t0:.2f} s, the interpreter's start included")
     assert out.returncode == 0, out.stderr
     robots = json.loads(out.stdout)
     assert [r["namespace"] for r in robots] == list(ROBOTS)
@@ -167,6 +169,19 @@ def test_rgw_fleet_without_a_router_says_so(site: FleetSite) -> None:
     out = _rgw("fleet", "-e", f"tcp/127.0.0.1:{free_port()}", "--json")
     assert out.returncode == 6, (out.stdout, out.stderr)
     assert "nothing listens" in out.stderr
+
+
+def test_rgw_fleet_with_no_robot_behind_the_router_exits_6(tmp_path: Path) -> None:
+    router = f"tcp/127.0.0.1:{free_port()}"
+    p = Proc(tmp_path, "empty", "router", "--listen", router)
+    try:
+        assert wait_until(lambda: "listening on" in p.log(), 60, 0.1), p.log()
+        out = _rgw("fleet", "-e", router, "--json", "--timeout", "1")
+        assert out.returncode == 6, (out.stdout, out.stderr)
+        assert json.loads(out.stdout) == []
+        assert "no robot answered" in out.stderr
+    finally:
+        p.stop()
 
 
 def _joint_samples(robot: Any, seconds_of_robot_time: float) -> list[Any]:
@@ -296,12 +311,20 @@ def test_rgw_fleet_watch_sees_a_killed_robot_leave(site: FleetSite) -> None:
         joined = lambda: {e["namespace"] for e in lines if e["event"] == "joined"}  # noqa: E731
         assert wait_until(lambda: joined() == set(ROBOTS), 60, 0.1), lines
         assert all(e["backend"] == "pinocchio" for e in lines)
+        r3 = connect(site.router, namespace="r3", config_file=site.config("fleet"),
+                     reconnect=False, timeout=20)  # fmt: skip
         site.procs["r3"].proc.send_signal(signal.SIGKILL)
         killed = time.time()
         left = lambda: [e for e in lines if e["event"] == "left"]  # noqa: E731
         assert wait_until(left, 30, 0.05), lines
         assert [e["namespace"] for e in left()] == ["r3"]
         print(f"r3 SIGKILLed: left {left()[0]['at'] - killed:.3f} s later")
+        try:  # its handles say so, as for any gateway that goes away
+            assert wait_until(lambda: r3.connection_state is ConnectionState.CLOSED, 30)
+            with pytest.raises(GatewayLost):
+                r3.call("/control/set_property", {"property_type": "SpeedRatio", "value": "1.0"})
+        finally:
+            r3.close()
         out = _rgw("fleet", "-e", site.router, "--zenoh-config", site.config("fleet"), "--json")
         assert [r["namespace"] for r in json.loads(out.stdout)] == ["r1", "r2"]
     finally:
