@@ -343,3 +343,74 @@ def _read(stream: IO[str] | None, into: list[dict[str, Any]]) -> None:
     assert stream is not None
     for line in stream:
         into.append(json.loads(line))
+
+
+def test_make_config_writes_the_fleet_files(tmp_path: Path) -> None:
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "fleet" / "make_config.py"), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    names = ["router", "router_b", "robot", "fleet", "operator_r1", "operator_r2", "operator_r3"]
+    for name in names:
+        f = tmp_path / f"{name}.json5"
+        assert f.stat().st_mode & 0o777 == 0o600, f  # each holds a password
+        zenoh.Config.from_file(str(f))  # Zenoh reads it
+    users = (tmp_path / "users.txt").read_text().splitlines()
+    assert sorted(u.split(":")[0] for u in users) == sorted(
+        ["router", "robot", "fleet", "operator_r1", "operator_r2", "operator_r3"]
+    )
+
+
+def _client(locator: str) -> zenoh.Session:
+    c = zenoh.Config()
+    c.insert_json5("mode", '"client"')
+    c.insert_json5("connect/endpoints", json.dumps([locator]))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    return zenoh.open(c)
+
+
+def test_rgw_router_access_control_flag(tmp_path: Path) -> None:
+    """--access-control FILE: Zenoh's rules from a file of their own (here by interface,
+    so no accounts are needed): a put on blocked/** never reaches the subscriber."""
+    acl = tmp_path / "acl.json5"
+    acl.write_text(
+        json.dumps(
+            {
+                "default_permission": "allow",
+                "rules": [
+                    {
+                        "id": "no_blocked",
+                        "permission": "deny",
+                        "flows": ["ingress"],
+                        "messages": ["put"],
+                        "key_exprs": ["blocked/**"],
+                    }
+                ],
+                "subjects": [{"id": "loopback", "interfaces": ["lo"]}],
+                "policies": [{"rules": ["no_blocked"], "subjects": ["loopback"]}],
+            }
+        )
+    )
+    bad = _rgw("router", "--access-control", str(tmp_path / "missing.json5"))
+    assert bad.returncode == 2 and "missing.json5" in bad.stderr, bad.stderr
+    router = f"tcp/127.0.0.1:{free_port()}"
+    p = Proc(tmp_path, "acl", "router", "--listen", router, "--access-control", str(acl))
+    try:
+        assert wait_until(lambda: "access control on" in p.log(), 60, 0.1), p.log()
+        got: list[str] = []
+        with _client(router) as sub_s, _client(router) as pub_s:
+            sub = sub_s.declare_subscriber("**", lambda s: got.append(str(s.key_expr)))
+            time.sleep(0.5)  # the subscriber's declaration reaches the router
+            for _ in range(5):
+                pub_s.put("blocked/x", b"1")
+                pub_s.put("open/x", b"1")
+                time.sleep(0.05)
+            assert wait_until(lambda: len(got) >= 5, 10), got
+            time.sleep(0.3)
+            sub.undeclare()
+        assert set(got) == {"open/x"}, got
+    finally:
+        p.stop()
