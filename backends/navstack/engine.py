@@ -18,6 +18,7 @@ from typing import Literal
 import numpy as np
 
 from .distance_field import F64
+from .localization_health import HealthParams, LocalizationHealth
 from .map_store import GridMap
 from .odometry import FusedOdometry
 from .particle_filter import FilterParams, ParticleFilter
@@ -26,6 +27,10 @@ from .se2 import Pose2, compose, inverse
 from .slam import Slam, SlamParams
 
 State = Literal["idle", "localizing", "mapping"]
+#: Scans weighed after a (re)localization even while the base stands still (the filter
+#: otherwise waits for motion, as AMCL does, and a wrong pose given at rest would go
+#: unjudged until the robot drove on it; AMCL forces an update on a new pose too)
+FORCED_SCANS = 10
 
 
 @dataclass
@@ -42,7 +47,9 @@ class EngineStats:
 
 
 class Engine:
-    def __init__(self, filter_params: FilterParams | None = None) -> None:
+    def __init__(
+        self, filter_params: FilterParams | None = None, health: HealthParams | None = None
+    ) -> None:
         self.state: State = "idle"
         self.odom = FusedOdometry()
         self.filter: ParticleFilter | None = None
@@ -51,6 +58,8 @@ class Engine:
         self.estimate: Estimate | None = None
         self.stats = EngineStats()
         self.map_version = 0
+        self.health = LocalizationHealth(health)
+        self._forced = 0  # scans still to weigh standing still (see FORCED_SCANS)
 
     # --- commands ---------------------------------------------------------------------
 
@@ -59,12 +68,16 @@ class Engine:
         self.filter = ParticleFilter(grid, self.filter_params)
         self.filter.initialize(pose, covariance)
         self.state = "localizing"
+        self.health.restart(self._last_t())
+        self._forced = FORCED_SCANS
         self._set_estimate(self.odom.last_wheel, self._last_t(), pose, np.asarray(covariance))
 
     def relocalize(self, pose: Pose2, covariance: F64) -> None:
         if self.filter is None:
             raise RuntimeError("localization is not running")
         self.filter.initialize(pose, covariance)
+        self.health.restart(self._last_t())
+        self._forced = FORCED_SCANS
         self._set_estimate(self.odom.last_wheel, self._last_t(), pose, np.asarray(covariance))
 
     def start_mapping(self, params: SlamParams | None = None) -> None:
@@ -94,6 +107,7 @@ class Engine:
 
     def on_odom(self, t: float, pose: Pose2) -> None:
         self.odom.wheel(t, pose)
+        self.health.on_odom(t)
 
     def on_gyro(self, t: float, wz: float) -> None:
         self.odom.gyro(t, wz)
@@ -106,7 +120,11 @@ class Engine:
         t0 = time.perf_counter()
         if self.filter is not None:
             self.filter.predict(odom)
-            self.filter.update(scan.points)
+            force = self._forced > 0
+            if force:
+                self._forced -= 1
+            weighed = self.filter.update(scan.points, force, self.health.p.match_d)
+            self.health.on_scan(scan.stamp, self.filter.match if weighed else None)
             pose, cov = self.filter.estimate()
         elif self.slam is not None:
             pose = self.slam.add(scan, odom)

@@ -59,6 +59,8 @@ class NavEngine:
         pose = self.pose(eng)
         if pose is None:
             raise PlanError("the robot is not localized")
+        if eng.health.state == "lost":
+            raise PlanError(f"localization is lost: {eng.health.reason()}; relocalize first")
         task = NavTask(goal_id, goal, self.costmap)
         t0 = time.perf_counter()
         try:
@@ -92,6 +94,8 @@ class NavEngine:
     def on_scan(self, eng: Engine, scan: Scan) -> None:
         if self.costmap is None or eng.estimate is None or eng.state != "localizing":
             return
+        if eng.health.lost:  # at a wrong pose its obstacles would be painted elsewhere
+            return
         if abs(eng.estimate.stamp - scan.stamp) > 1e-6:
             wheel = eng.odom.wheel_at(scan.stamp)
             if wheel is None:
@@ -114,6 +118,11 @@ class NavEngine:
         if pose is None:
             self.task = None
             self.send("nav_tick", task.goal_id, 0.0, 0.0, "failed", 0.0, "localization stopped")
+            return
+        if eng.health.lost:  # never drive on a pose the scans contradict
+            self.task = None
+            why = f"localization is lost: {eng.health.reason()}"
+            self.send("nav_tick", task.goal_id, 0.0, 0.0, "failed", 0.0, why)
             return
         t0 = time.perf_counter()
         out = task.tick(self._t_odom, pose, dt, self._changed)

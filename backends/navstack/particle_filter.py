@@ -72,6 +72,8 @@ class ParticleFilter:
         self._odom: Pose2 | None = None
         self._pending: Pose2 = (0.0, 0.0, 0.0)  # odometry since the last update
         self.updates = 0
+        #: the last update's match (None: no beam to judge by)
+        self.match: float | None = None
 
     # --- initialisation ---------------------------------------------------------------
 
@@ -121,15 +123,18 @@ class ParticleFilter:
 
     # --- measurement ------------------------------------------------------------------
 
-    def update(self, points: F64, force: bool = False) -> bool:
+    def update(self, points: F64, force: bool = False, match_d: float = 0.15) -> bool:
         """Weigh by one scan's points (N, 2, in base_footprint), after moving the
         particles by the odometry pending; skipped (False) when the base has not moved
-        enough, unless ``force``."""
+        enough, unless ``force``. :attr:`match` is then the share of the beams that end
+        within ``match_d`` of the map's obstacles, averaged over the particles by their
+        new weights (:mod:`.localization_health`)."""
         dx, dy, da = self._pending
         if not force and math.hypot(dx, dy) < self.p.update_min_d and abs(da) < self.p.update_min_a:
             return False
         self._move()
         if len(points) == 0:
+            self.match = None
             return True
         if len(points) > self.p.max_beams:
             points = points[
@@ -146,6 +151,7 @@ class ParticleFilter:
         logw -= logw.max()
         w = np.exp(logw)
         self.weights = w / w.sum()
+        self.match = float(self.weights @ (d < match_d).mean(axis=1))
         self.updates += 1
         if 1.0 / np.sum(self.weights**2) < len(self.weights) / 2:
             self._resample()

@@ -55,6 +55,8 @@ __all__ = ["NavError", "NavStack"]
 log = logging.getLogger("robot_gateway.navstack")
 
 POSE: Final = "/feedback/chassis_pose"
+#: s of robot time without an estimate, localizing, before the stack says it is behind
+STALL_S: Final = 1.0
 NODES: Final = ("mapping_node", "localization_node")
 #: where localization starts on a map it has no pose for, and how unsure it is
 START_COVARIANCE: Final = np.diag([0.1**2, 0.1**2, math.radians(5.0) ** 2])
@@ -90,6 +92,10 @@ class NavStack(MapOps, Provider):
         self._poses: dict[str, Pose2] = {}  # the last estimate on each map
         self._map_odom: Pose2 | None = None
         self._odom: tuple[Time, Pose2] | None = None
+        #: localization's health, as the estimators last said (ok, behind, lost)
+        self.health = "ok"
+        self._estimate_t = 0.0  # robot time of the newest estimate
+        self._stalled = False
         self._q: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
         self._map_changed = threading.Event()
         self._stop = threading.Event()
@@ -135,6 +141,7 @@ class NavStack(MapOps, Provider):
         if self.loaded:
             self.load_time = hub.now()
         self.engine = EngineProcess(self._on_estimate, self._on_map, on_nav=self._on_nav)
+        self.engine.on_health = self._on_health
         for name in (
             "/feedback/odom",
             "/imu/chassis/refined",
@@ -201,6 +208,7 @@ class NavStack(MapOps, Provider):
             pose = (p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w))
             eng.send("odom", ts, *pose)
             self._odom = (t, pose)
+            self._check_stall(ts)
             mo = self._map_odom
             if self.active and mo is not None:
                 self._publish_pose(t, mo, pose)
@@ -238,12 +246,43 @@ class NavStack(MapOps, Provider):
         )
 
     def _on_estimate(self, t: float, pose: Any, cov: Any, map_odom: Any) -> None:
+        self._estimate_t = t
+        if self._stalled:
+            self._stalled = False
+            if self.localizing and self.health != "lost":
+                self._report("ok", "estimates come again")
         if not self.active:
             return
         self._map_odom = (map_odom[0], map_odom[1], map_odom[2])
         key = self.loaded if self.localizing else None
         if key:
             self._poses[key] = (pose[0], pose[1], pose[2])
+
+    def _on_health(self, state: str, reason: str) -> None:
+        """Localization's health changed (:mod:`.localization_health`): said on
+        ``_gateway/events``, source ``/feedback/chassis_pose``; a goal running on a lost
+        pose fails in the estimators' process, which saw it first."""
+        self.health = state
+        if self.localizing:
+            self._report(state, reason)
+
+    def _check_stall(self, t: float) -> None:
+        """The estimators' process itself starved or stopped (what it cannot say): no
+        estimate for STALL_S of robot time while odometry comes, localizing."""
+        if self._stalled or not self.localizing or self._estimate_t <= 0:
+            return
+        if t - self._estimate_t > STALL_S:
+            self._stalled = True
+            self._report(
+                "behind",
+                f"no estimate for {t - self._estimate_t:.1f} s of robot time: the "
+                "estimators fall behind (the pose follows odometry meanwhile)",
+            )
+
+    def _report(self, state: str, reason: str) -> None:
+        level = "info" if state == "ok" else "warning"
+        text = f"localization {state}: {reason}"
+        self.hub.report(POSE, f"localization_{state}", text, level=level)
 
     def _on_nav(self, msg: tuple[Any, ...]) -> None:
         if self.on_nav is not None:
@@ -357,6 +396,7 @@ class NavStack(MapOps, Provider):
         if pose is None:
             pose = self._poses.get(self.loaded, (0.0, 0.0, 0.0))
             cov = START_COVARIANCE
+        self._estimate_t, self._stalled = 0.0, False  # a fresh run: judged from its first
         self._engine().call("localize", self.loaded_grid, pose, cov)
         self.mapping = False
         self.localizing = True

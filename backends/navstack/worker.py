@@ -59,6 +59,7 @@ def _child(inbox: Connection, outbox: Connection) -> None:
     eng = Engine()
     nav = NavEngine(lambda *m: outbox.send(m))  # navigation beside the estimators (nav_engine.py)
     last_map = (-1, 0.0)
+    health = "ok"  # the last said (localization_health.py)
     outbox.send(("ready",))
     while True:
         try:
@@ -110,6 +111,10 @@ def _child(inbox: Connection, outbox: Connection) -> None:
                     outbox.send(("reply", cid, False, f"{type(e).__name__}: {e}"))
             elif kind == "quit":
                 return
+        now_health = eng.health.state if eng.state == "localizing" else "ok"
+        if now_health != health:
+            health = now_health
+            outbox.send(("health", health, eng.health.reason()))
         nav.tick(eng)
 
 
@@ -148,6 +153,8 @@ class EngineProcess:
         self._on_estimate = on_estimate
         self._on_map = on_map
         self.on_nav = on_nav
+        #: ``on_health(state, reason)``: localization's health changed (ok, behind, lost)
+        self.on_health: Callable[[str, str], None] | None = None
         self._ready = threading.Event()
         self._closed = False
         self._thread = threading.Thread(target=self._receive, name="navstack-recv", daemon=True)
@@ -183,6 +190,9 @@ class EngineProcess:
                     self._on_estimate(m[1], m[2], np.asarray(m[3]), m[4])
                 elif kind == "map":
                     self._on_map(m[1])
+                elif kind == "health":
+                    if self.on_health is not None:
+                        self.on_health(m[1], m[2])
                 elif kind.startswith("nav_"):
                     if self.on_nav is not None:
                         self.on_nav(m)

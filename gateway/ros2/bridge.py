@@ -93,10 +93,30 @@ WATCH_PERIOD = 0.1
 CLOSE_GOALS_S = 0.6
 #: Seconds the bridge spins on close, at most, for rclpy to send those results.
 FLUSH_S = 0.3
+#: A goal's last feedback and its result cross Zenoh on different paths (a publication,
+#: a query's reply), so the result may come first; feedback published once the ROS goal
+#: has ended is dropped. The result waits until no feedback came for FEEDBACK_QUIET_S,
+#: at most FEEDBACK_SETTLE_S (a ROS client missed a ChangeSystemMode's 100 % at load 12).
+FEEDBACK_QUIET_S = 0.05
+FEEDBACK_SETTLE_S = 0.5
 
 
 def qos_for(kind: str) -> QoSProfile:
     return qos_profile_sensor_data if kind in ROS_BEST_EFFORT else RELIABLE
+
+
+def _settle_feedback(zgoal: ClientGoal) -> None:
+    """Wait for the feedback still on its way once ``zgoal``'s result came (see
+    FEEDBACK_QUIET_S): until none came for FEEDBACK_QUIET_S, at most FEEDBACK_SETTLE_S."""
+    deadline = time.monotonic() + FEEDBACK_SETTLE_S
+    seen, quiet_from = len(zgoal.feedback), time.monotonic()
+    while time.monotonic() < deadline:
+        time.sleep(0.01)
+        n = len(zgoal.feedback)
+        if n != seen:
+            seen, quiet_from = n, time.monotonic()
+        elif time.monotonic() - quiet_from >= FEEDBACK_QUIET_S:
+            return
 
 
 class Bridge:
@@ -335,6 +355,7 @@ class Bridge:
                     )
                     goal_handle.abort()
                     return result_cls()
+            _settle_feedback(zgoal)
             res = zgoal.result()
             out = to_ros(res.result, result_cls)
             if res.status == STATUS_SUCCEEDED:
