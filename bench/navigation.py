@@ -149,10 +149,10 @@ def planner(repeats: int) -> None:
 
 #: ``--only goals``: 20 goals across the room, each from where the last one ended: the
 #: doorway both ways, beside the table (its top overhangs at 0.71-0.75 m), facing walls
-#: 0.65 m away, in the other room; then docking and goals behind and beside the dock
+#: 0.65 m away, in the other room; then it docks, and the next goal starts docked
 GOALS: tuple[tuple[str, float, float, float], ...] = (
     ("through the doorway", 3.8, -0.25, 0.0),
-    ("the other room", 4.6, 1.5, 90.0),
+    ("the other room", 4.0, 1.5, 90.0),
     ("back through the doorway", 0.0, 0.0, 180.0),
     ("beside the table", 1.8, 0.95, 90.0),
     ("facing the wall (y 3)", 0.5, 2.3, 0.0),
@@ -162,14 +162,14 @@ GOALS: tuple[tuple[str, float, float, float], ...] = (
     ("through the doorway again", 4.0, -1.0, -90.0),
     ("back, to the middle", 0.5, 0.5, 0.0),
     ("near the table's leg", 1.0, 1.6, 0.0),
-    ("the left wall", -3.0, 0.0, 180.0),
-    ("the bottom wall", 1.0, -2.8, -90.0),
-    ("the other room's corner", 4.9, 2.8, 90.0),
+    ("facing the left wall", -2.35, 0.0, 180.0),
+    ("facing the bottom wall", 1.0, -2.35, -90.0),
+    ("the other room's corner", 4.35, 2.35, 90.0),
     ("home", 0.0, 0.0, 0.0),
     ("in front of the dock", -1.59, -2.0, 180.0),  # lidar 0.85 m from its face: it docks
     ("from the dock: behind it", -1.0, 1.8, 90.0),
-    ("from the dock again: beside it", 0.5, 0.5, 0.0),
-    ("from the dock again: ahead", -1.0, -2.0, 0.0),
+    ("then the middle", 0.5, 0.5, 0.0),
+    ("then beside the dock", -1.0, -2.0, 0.0),
     ("home again", 0.0, 0.0, 0.0),
 )
 #: the stack's own tolerances (docs/navigation.md): what "reached" should mean

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -121,6 +122,9 @@ def test_rgw_nav_goto_and_localize(sim: Sim) -> None:
     assert out.returncode == exitcodes.OK, out.stdout + out.stderr
     assert "reached" in out.stdout and "m to go" in out.stderr
     assert states and states[-1].state == "reached" and states[-1].source == "nav2_pose"
+    assert re.fullmatch(r"by localization [\d.]+ cm and [\d.]+ deg from the goal",
+                        states[-1].reason), states[-1].reason  # fmt: skip
+    assert states[-1].reason in out.stdout
     x, y, _ = truth(robot)
     assert math.hypot(x - 0.6, y - 0.4) < 0.15
 

@@ -184,6 +184,13 @@ class Controller:
                     pr.min_approach_linear_velocity,
                 ),
             )
+        # and never faster than the ramp can stop from by the end (v^2 = 2 a d): from
+        # full speed the 0.4 m of the approach scaling is too short a braking distance,
+        # and the base ran 5-10 cm past the goal's 4 cm before it stood (issue 24)
+        stop = math.sqrt(
+            2.0 * pr.max_linear_accel * max(dist_end - 0.5 * pr.xy_goal_tolerance, 0.0)
+        )
+        v = min(v, max(stop, pr.min_approach_linear_velocity))
         if lx < 0:  # the segment's end is just behind (an overshoot): back onto it
             v = -min(v, pr.min_approach_linear_velocity)
         w = float(np.clip(v * k, -pr.max_angular_vel, pr.max_angular_vel))

@@ -25,7 +25,7 @@ from .costmap import Costmap
 from .distance_field import F64
 from .planner import GlobalPlanner, PlanError
 from .recoveries import BackUp, Recoveries, Wait
-from .se2 import Pose2
+from .se2 import Pose2, wrap
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,12 @@ class NavTask:
             cmd, out = self.ctl.step(pose, dt, self.cm)
             if out == "arrived":
                 self.state = "reached"
-                return Tick((0.0, 0.0), "reached", 0.0, "", new_path)
+                # how far, as the user's check would ask (by the pose estimate: the
+                # robot knows no better; ctrl_pose says the same by odometry)
+                off = math.hypot(pose[0] - self.goal[0], pose[1] - self.goal[1])
+                turn = abs(math.degrees(wrap(pose[2] - self.goal[2])))
+                self.reason = f"by localization {off * 100:.1f} cm and {turn:.2f} deg from the goal"
+                return Tick((0.0, 0.0), "reached", 0.0, self.reason, new_path)
             if out == "blocked":
                 if self._blocked_since is None:
                     self._blocked_since = t
