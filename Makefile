@@ -47,16 +47,24 @@ serve:
 # lerobot itself against robot-gateway (docs/lerobot.md; not in .ci/run: it installs
 # lerobot and torch, several GB, into a Python 3.12 venv of its own)
 LEROBOT_VENV ?= .venv-lerobot
+PY312 ?= $(firstword $(wildcard $(HOME)/.pyenv/versions/3.12*/bin/python3.12) python3.12)
 LEROBOT_PORT ?= 7461
 lerobot-check:
-	test -x $(LEROBOT_VENV)/bin/python || python3.12 -m venv $(LEROBOT_VENV)
-	$(LEROBOT_VENV)/bin/pip install -q "lerobot>=0.6" -e ".[demo]" -e lerobot_robot_rgw
+	test -x $(LEROBOT_VENV)/bin/python || $(PY312) -m venv $(LEROBOT_VENV)
+	$(LEROBOT_VENV)/bin/pip install -q "lerobot[dataset]>=0.6" -e ".[demo]" -e lerobot_robot_rgw
 	rm -rf /tmp/rgw-lerobot-check && mkdir -p /tmp/rgw-lerobot-check
-	$(VENV)/bin/rgw sim --scene grasp --end-effector grippers --no-cameras \
-	  --listen tcp/127.0.0.1:$(LEROBOT_PORT) --state-dir /tmp/rgw-lerobot-check/sim & \
+	$(VENV)/bin/rgw serve --backend mujoco -o scene=grasp -o end_effector=grippers \
+	  -o navigation=false --listen tcp/127.0.0.1:$(LEROBOT_PORT) \
+	  --state-dir /tmp/rgw-lerobot-check/sim & \
 	  SIM=$$!; trap "kill $$SIM" EXIT; \
+	  for i in $$(seq 120); do $(VENV)/bin/rgw info -e tcp/127.0.0.1:$(LEROBOT_PORT) \
+	    >/dev/null 2>&1 && break; sleep 1; done; \
 	  $(VENV)/bin/rgw demo script grasp /tmp/rgw-lerobot-check/ds --episodes 3 \
 	    -e tcp/127.0.0.1:$(LEROBOT_PORT) --timeout 60 && \
+	  $(PY) -c "from gateway.demo.grasp import HOME_Q, box_pose; import json, dataclasses; \
+	    print(json.dumps({'box': dataclasses.asdict(box_pose(0, 0)), \
+	    'home_right': HOME_Q[13:20].tolist()}))" \
+	    > /tmp/rgw-lerobot-check/ds/meta/rgw_check_box.json && \
 	  $(LEROBOT_VENV)/bin/python lerobot_robot_rgw/check.py /tmp/rgw-lerobot-check/ds \
 	    tcp/127.0.0.1:$(LEROBOT_PORT)
 

@@ -16,6 +16,7 @@ installed (the Makefile makes it: ``.venv-lerobot``), against ``rgw sim --scene 
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from pathlib import Path
@@ -38,9 +39,19 @@ def main() -> int:
     print(f"frame 0: {shapes}, timestamp {float(item['timestamp']):.3f}")
 
     from gateway.client import connect
+    from gateway.transport.keys import key_of
+    from schemas.protocol import SimReply
 
+    # episode 0's start again: ACT mode, the gripper open, the right arm home, the box
+    # where the script put it (gateway.demo.grasp.box_pose(0, 0))
+    start = json.loads((root / "meta" / "rgw_check_box.json").read_text())
     with connect(locator) as robot:
         robot.action("/supervisor/change_system_mode", {"target_mode": {"mode": 4}}, timeout=30)
+        robot.right_gripper.open().wait(30)
+        robot.right_arm.move_joint(start["home_right"]).result(60)
+        key = key_of("_sim/place_box", robot.node.namespace)
+        robot.node.query(key, SimReply, start["box"], 10)
+        time.sleep(0.5)
     rgw = make_robot_from_config(RgwConfig(locator=locator, fps=ds.fps))
     rgw.connect()
     ep = ds.hf_dataset.filter(lambda r: r["episode_index"] == 0)
@@ -57,10 +68,13 @@ def main() -> int:
             time.sleep(max(0.0, 1.0 / ds.fps - (time.perf_counter() - t)))
     finally:
         rgw.disconnect()
-    err = np.abs(np.asarray(reached) - states[:, :20])
+    # the right arm's joints, the ones the episode moves: what the robot reached at each
+    # frame against what the episode recorded at that frame
+    err = np.abs(np.asarray(reached)[:, 13:20] - states[:, 13:20])
     print(
-        f"replay of episode 0 through lerobot_robot_rgw: {len(actions)} frames, joint error "
-        f"median {np.median(err):.4f} rad, max {err.max():.4f} rad"
+        f"replay of episode 0 through lerobot_robot_rgw: {len(actions)} frames, right-arm "
+        f"joint error median {np.median(err):.4f} rad, p95 {np.percentile(err, 95):.4f} rad, "
+        f"max {err.max():.4f} rad"
     )
     return 0
 

@@ -60,8 +60,8 @@ PHASES: Final = (
     ("grasp", 1.2, 0.01, 100.0),  # the fingers stall on the box well within it
     ("lift", 1.2, 0.095, 100.0),
     ("hold", 0.4, 0.095, 100.0),
-    ("place", 0.8, 0.012, 100.0),
-    ("release", 0.5, 0.012, 0.0),
+    ("place", 0.8, 0.02, 100.0),  # let go 1 cm up: pressing it on the stand is a collision
+    ("release", 0.5, 0.02, 0.0),
     ("retreat", 0.6, 0.07, 0.0),
 )
 
