@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from backends.navstack.engine import FORCED_SCANS, Engine
+from backends.navstack.engine import JUDGED_SCANS, Engine
 from backends.navstack.localization_health import (
     HealthParams,
     HealthParamsError,
@@ -73,11 +73,11 @@ def test_lost_below_ok_above_with_hysteresis_and_behind_by_age() -> None:
 
 def _localized(pose: Any, given: Any) -> Engine:
     """An engine localizing on the synthetic world, told the robot is at ``given``
-    while the scans are taken at ``pose``; standing still, FORCED_SCANS + 5 scans."""
+    while the scans are taken at ``pose``; standing still, JUDGED_SCANS + 5 scans."""
     eng = Engine()
     eng.on_odom(0.0, (0.0, 0.0, 0.0))
     eng.localize(reference_map(), given, np.diag([0.0025, 0.0025, 0.0025]))
-    for i in range(FORCED_SCANS + 5):
+    for i in range(JUDGED_SCANS + 5):
         t = 0.05 * (i + 1)
         eng.on_odom(t, (0.0, 0.0, 0.0))
         eng.on_scan(scan_at(pose, FRAMES[i % 2], t))

@@ -27,10 +27,12 @@ from .se2 import Pose2, compose, inverse
 from .slam import Slam, SlamParams
 
 State = Literal["idle", "localizing", "mapping"]
-#: Scans weighed after a (re)localization even while the base stands still (the filter
-#: otherwise waits for motion, as AMCL does, and a wrong pose given at rest would go
-#: unjudged until the robot drove on it; AMCL forces an update on a new pose too)
-FORCED_SCANS = 10
+#: Scans judged after a (re)localization even while the base stands still: the filter
+#: weighs a scan only once the base has moved (as AMCL does), and a wrong pose given at
+#: rest would go unjudged until the robot drove on it. Judged, not weighed: the same
+#: scan weighed ten times over is not ten observations, and made the filter sure of a
+#: pose 0.2 m off
+JUDGED_SCANS = 10
 
 
 @dataclass
@@ -59,7 +61,7 @@ class Engine:
         self.stats = EngineStats()
         self.map_version = 0
         self.health = LocalizationHealth(health)
-        self._forced = 0  # scans still to weigh standing still (see FORCED_SCANS)
+        self._judge = 0  # scans still to judge standing still (see JUDGED_SCANS)
 
     # --- commands ---------------------------------------------------------------------
 
@@ -69,7 +71,7 @@ class Engine:
         self.filter.initialize(pose, covariance)
         self.state = "localizing"
         self.health.restart(self._last_t())
-        self._forced = FORCED_SCANS
+        self._judge = JUDGED_SCANS
         self._set_estimate(self.odom.last_wheel, self._last_t(), pose, np.asarray(covariance))
 
     def relocalize(self, pose: Pose2, covariance: F64) -> None:
@@ -77,7 +79,7 @@ class Engine:
             raise RuntimeError("localization is not running")
         self.filter.initialize(pose, covariance)
         self.health.restart(self._last_t())
-        self._forced = FORCED_SCANS
+        self._judge = JUDGED_SCANS
         self._set_estimate(self.odom.last_wheel, self._last_t(), pose, np.asarray(covariance))
 
     def start_mapping(self, params: SlamParams | None = None) -> None:
@@ -120,11 +122,14 @@ class Engine:
         t0 = time.perf_counter()
         if self.filter is not None:
             self.filter.predict(odom)
-            force = self._forced > 0
-            if force:
-                self._forced -= 1
-            weighed = self.filter.update(scan.points, force, self.health.p.match_d)
-            self.health.on_scan(scan.stamp, self.filter.match if weighed else None)
+            match_d = self.health.p.match_d
+            if self.filter.update(scan.points, match_d=match_d):
+                self.health.on_scan(scan.stamp, self.filter.match)
+            elif self._judge > 0:
+                self._judge -= 1
+                self.health.on_scan(scan.stamp, self.filter.match_of(scan.points, match_d))
+            else:
+                self.health.on_scan(scan.stamp, None)
             pose, cov = self.filter.estimate()
         elif self.slam is not None:
             pose = self.slam.add(scan, odom)

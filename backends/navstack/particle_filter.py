@@ -136,15 +136,7 @@ class ParticleFilter:
         if len(points) == 0:
             self.match = None
             return True
-        if len(points) > self.p.max_beams:
-            points = points[
-                np.linspace(0, len(points) - 1, self.p.max_beams).round().astype(np.intp)
-            ]
-        P = self.particles
-        c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
-        gx = P[:, 0:1] + c * points[None, :, 0] - s * points[None, :, 1]
-        gy = P[:, 1:2] + s * points[None, :, 0] + c * points[None, :, 1]
-        d = self.field.lookup(np.stack([gx, gy], -1))[0]
+        d = self._distances(points)
         a = self.p
         ll = np.log(a.z_hit * np.exp(-(d * d) / (2 * a.sigma_hit**2)) + a.z_rand).sum(axis=1)
         logw = np.log(np.maximum(self.weights, 1e-300)) + ll / a.beam_temperature
@@ -156,6 +148,28 @@ class ParticleFilter:
         if 1.0 / np.sum(self.weights**2) < len(self.weights) / 2:
             self._resample()
         return True
+
+    def match_of(self, points: F64, match_d: float = 0.15) -> float | None:
+        """The share of ``points``' beams that end within ``match_d`` of the map's
+        obstacles, averaged over the particles by weight, the filter left as it is
+        (None: no beam)."""
+        if len(points) == 0:
+            return None
+        d = self._distances(points)
+        return float(self.weights @ (d < match_d).mean(axis=1))
+
+    def _distances(self, points: F64) -> F64:
+        """Each particle's distance from each beam's end to the nearest obstacle."""
+        if len(points) > self.p.max_beams:
+            points = points[
+                np.linspace(0, len(points) - 1, self.p.max_beams).round().astype(np.intp)
+            ]
+        P = self.particles
+        c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
+        gx = P[:, 0:1] + c * points[None, :, 0] - s * points[None, :, 1]
+        gy = P[:, 1:2] + s * points[None, :, 0] + c * points[None, :, 1]
+        d: F64 = self.field.lookup(np.stack([gx, gy], -1))[0]
+        return d
 
     def _kld_count(self) -> int:
         a = self.p
