@@ -132,18 +132,19 @@ def test_rgw_nav_goto_and_localize(sim: Sim) -> None:
     assert inside_the_wall.returncode == exitcodes.FAILED, inside_the_wall.stderr
     assert "failed" in inside_the_wall.stdout
 
-    # a guess 0.28 m off takes effect at once (the filter starts from it); then the
-    # truth, as the README's recipe does after mapping
+    # a wrong guess held tight (1 m off, 1 cm and 0.5 deg) takes effect: the estimate is
+    # there; then the truth with the default covariance, as the README's recipe does
     x, y, yaw = truth(robot)
-    for gx, gy in ((x + 0.2, y - 0.2), (x, y)):
-        loc = rgw("nav", "localize", f"{gx}", f"{gy}", f"{yaw}", "-e", sim.endpoint)
+    for gx, gy, sigmas in ((x + 1.0, y, ["--sigma-xy", "0.01", "--sigma-yaw", "0.5"]),
+                           (x, y, [])):  # fmt: skip
+        loc = rgw("nav", "localize", f"{gx}", f"{gy}", f"{yaw}", *sigmas, "-e", sim.endpoint)
         assert loc.returncode == exitcodes.OK and "relocalized at" in loc.stdout, loc.stderr
 
         def near(gx: float = gx, gy: float = gy) -> bool:
             p = robot.next("/feedback/chassis_pose", timeout=30).pose.position
             return math.hypot(p.x - gx, p.y - gy) < 0.06
 
-        assert wait_until(near, 30, interval=0.1)
+        assert wait_until(near, 30, interval=0.1), (gx, gy)
     bad = rgw("nav", "localize", "0", "0", "0", "--sigma-xy", "0", "-e", sim.endpoint)
     assert bad.returncode == exitcodes.USAGE and "--sigma-xy" in bad.stderr
 
