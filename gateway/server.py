@@ -117,6 +117,7 @@ class Gateway:
         self._taps: dict[str, list[Callable[[msgspec.Struct], None]]] = {}
         self._served_as: dict[str, str] = {}
         self._closed = threading.Event()
+        self._tf: TfPublisher | None = None  # before _declare: info may be asked at once
         for e in ENDPOINTS:
             self.owner[e.name] = next((p for p in self.providers if e.name in p.provides), None)
         #: (system mode, robot status), newest first seen: see _overview_from
@@ -125,7 +126,8 @@ class Gateway:
             self.tap(name, self._overview_from(name))
         self._declare()
         tree = backend.frame_tree()
-        self._tf = TfPublisher(self.node, tree, self.now) if tree is not None else None
+        if tree is not None:
+            self._tf = TfPublisher(self.node, tree, self.now)
         if tree is None:
             self.node.queryable(
                 gateway_key("robot_description", namespace), self._on_robot_description

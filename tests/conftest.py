@@ -23,6 +23,23 @@ from gateway.server import Gateway
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def example(relative: str) -> Any:
+    """The example script ``relative`` (to the repository) as a module of its own name:
+    examples/secure/ and examples/fleet/ both have a make_config.py, and an import by
+    the bare name got whichever the worker imported first (test_secure then ran the
+    fleet's)."""
+    import importlib.util
+
+    path = ROOT / relative
+    name = "example_" + "_".join(path.with_suffix("").relative_to(ROOT / "examples").parts)
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None, path
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))

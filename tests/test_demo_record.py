@@ -85,8 +85,11 @@ def test_the_sdk_records_what_was_commanded(
     # loaded machine dropped feedback samples, the next one stands in (never earlier)
     steps = np.diff(f["robot_time"])
     assert np.all(steps >= 0) and np.mean(np.abs(steps - 1 / 30) < 0.011) > 0.8, steps
-    before, after = f["robot_time"] < t_cmd, f["robot_time"] > t_cmd + 0.1
-    # before the command the action is the state (held); after it, the target sent
+    # before the command the action is the state (held); after it, the target sent. A
+    # frame's state is the newest feedback the recorder had, which on a loaded machine
+    # is older than the command it knows of: a margin either side (a frame is 33 ms)
+    before, after = f["robot_time"] < t_cmd - 0.15, f["robot_time"] > t_cmd + 0.1
+    assert before.any() and after.any()
     assert np.allclose(f["action"][before, NECK1], f["observation.state"][before, NECK1])
     assert np.allclose(f["action"][after, NECK1], 0.3)
     assert np.allclose(f["action"][after, RIGHT_GRIPPER], 40)

@@ -27,10 +27,9 @@ import zenoh
 from gateway.client import ConnectionState, GatewayError, GatewayLost, connect, discover
 from schemas import GatewayInfo
 
-from .conftest import ROOT, free_port, wait_until
+from .conftest import ROOT, example, free_port, wait_until
 
-sys.path.insert(0, str(ROOT / "examples" / "fleet"))
-from make_config import write
+write = example("examples/fleet/make_config.py").write
 
 ROBOTS = ("r1", "r2", "r3")
 pytestmark = pytest.mark.slow

@@ -83,7 +83,7 @@ def test_rgw_check_passes_the_same_checks_on_the_front_gateway(standin: StandIn)
     assert failed - EXPECTED_DIFFER.keys() <= {n for n, st in status["sim"].items() if st == "fail"}
     moving = {
         n: detail(reports, n)
-        for n in failed
+        for n in failed - EXPECTED_DIFFER.keys()
         if n.startswith(("wholebody.", "base.", "joints.", "hands."))
     }
     assert not moving, moving

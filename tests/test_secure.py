@@ -21,10 +21,9 @@ import pytest
 import zenoh
 
 from .certs import make_certs
-from .conftest import ROOT, free_port, wait_until
+from .conftest import ROOT, example, free_port, wait_until
 
-sys.path.insert(0, str(ROOT / "examples" / "secure"))
-from make_config import write
+write = example("examples/secure/make_config.py").write
 
 JSON = zenoh.Encoding("application/json")
 FAKE = 12.345  # a joint position no real sample has

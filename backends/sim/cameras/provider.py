@@ -237,6 +237,9 @@ class SimCameras:
         self.closing()
         proc = self.proc
         if proc is not None:
+            if proc.stdin is not None:  # (closing() leaves a renderer already gone alone)
+                with contextlib.suppress(OSError):
+                    proc.stdin.close()
             try:
                 proc.wait(timeout=5)
             except (subprocess.TimeoutExpired, OSError):
