@@ -111,12 +111,12 @@ def test_record_and_from_mcap_commands(sim: tuple[SimBackend, Robot, str], tmp_p
     mcap = tmp_path / "run.mcap"
     stop = threading.Event()
 
-    def turn() -> None:
-        sim_wait(b, 0.5)
+    def turn() -> None:  # late enough for rgw record's start on a loaded machine
+        sim_wait(b, 2.0)
         robot.publish("/control/joint_position", {"name": ["NECK1"], "position": [-0.2]})
 
     threading.Thread(target=turn, daemon=True).start()
-    recorded = rgw("record", "-o", str(mcap), "--duration", "1.5", "-e", loc)
+    recorded = rgw("record", "-o", str(mcap), "--duration", "3", "-e", loc)
     stop.set()
     assert recorded.returncode == 0, recorded.stderr
     conv = rgw("demo", "from-mcap", str(mcap), str(out), "--task", "turn the head")
@@ -124,9 +124,12 @@ def test_record_and_from_mcap_commands(sim: tuple[SimBackend, Robot, str], tmp_p
     info = json.loads((out / "meta/info.json").read_text())
     assert info["total_episodes"] == 3 and info["total_tasks"] == 2
     f = frames(out, 2)
-    assert 40 <= len(f["action"]) <= 60  # the 1.5 s recorded (and its edges) at 30 fps
+    assert 80 <= len(f["action"]) <= 100  # the 3 s recorded (and its edges) at 30 fps
     assert np.allclose(f["action"][-5:, NECK1], -0.2)  # the recorded command
-    assert np.allclose(f["action"][:5, NECK1], f["observation.state"][:5, NECK1])
+    # until the command the action is the state (held)
+    held = ~np.isclose(f["action"][:, NECK1], -0.2)
+    assert held[:3].all(), f["action"][:10, NECK1]
+    assert np.allclose(f["action"][held, NECK1], f["observation.state"][held, NECK1])
     bad = rgw("demo", "from-mcap", str(tmp_path / "none.mcap"), str(out), "--task", "x")
     assert bad.returncode == 2 and "none.mcap" in bad.stderr
     robot.publish("/control/joint_position", {"name": ["NECK1"], "position": [0.0]})

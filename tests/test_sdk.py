@@ -187,11 +187,24 @@ def _running(statuses: Subscription) -> str:
     return goal_id
 
 
-def _final(statuses: Subscription, goal_id: str, timeout: float = 10.0) -> int:
+def _final(
+    statuses: Subscription, goal_id: str, timeout: float = 10.0, robot: Robot | None = None
+) -> int:
+    """The goal's terminal status as the status topic says it; with ``robot``, where no
+    terminal status came in ``timeout`` (the array is published on change, and a
+    loaded machine may drop one), as its get_result says (held until the goal ends)."""
+
     def ended(a: S.GoalStatusArray) -> bool:
         return any(g.goal_id == goal_id and g.status in S.TERMINAL for g in a.status_list)
 
-    assert wait_until(lambda: (a := statuses.latest()) is not None and ended(a), timeout)
+    if not wait_until(lambda: (a := statuses.latest()) is not None and ended(a), timeout):
+        assert robot is not None, f"no terminal status of {goal_id} in {timeout} s"
+        key = f"{robot.resolve(MOVE)[0].lstrip('/')}/_action/get_result"
+        body = CODEC.encode(S.GetResultRequest(goal_id=goal_id), "msgpack")
+        reply = next(iter(robot.node.session.get(key, payload=body, timeout=60.0)))
+        assert reply.ok is not None, reply
+        res = CODEC.decode(reply.ok.payload.to_bytes(), S.GetResultResponse, "msgpack")
+        return res.status
     arr = statuses.latest()
     return next(g.status for g in arr.status_list if g.goal_id == goal_id)
 
@@ -242,7 +255,7 @@ def test_cancelling_the_awaiting_task_cancels_the_goal(robot: Robot, sim: Any) -
             return goal_id
 
     goal_id = asyncio.run(main())
-    assert _final(statuses, goal_id) == S.STATUS_CANCELED
+    assert _final(statuses, goal_id, robot=robot) == S.STATUS_CANCELED
     statuses.close()
 
 

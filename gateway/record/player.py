@@ -48,6 +48,9 @@ from .channels import feedback_struct
 from .fileinfo import FileInfo, file_info, ordered_messages
 from .mcapfile import Scan
 
+#: s that the replay's new publishers wait in all for the subscribers to be known
+MATCH_WAIT_S: Final = 1.0
+
 __all__ = ["DEFAULT_NAMESPACE", "FileInfo", "PlayStats", "Player", "Refused", "file_info"]
 
 DEFAULT_NAMESPACE: Final = "replay"
@@ -201,6 +204,7 @@ class Player:
         #: a live robot's own command topics (its ``_gateway/info``), when it is the target
         self.live_commands: frozenset[str] = frozenset()
         self._pubs: dict[int, Any] = {}
+        self._match_deadline: float | None = None
         self._tracks: dict[int, Track] = {}
         self._clock_pub: Any = None
         self._description: String | None = None
@@ -287,11 +291,21 @@ class Player:
         opts = dict(QOS.get(qos, QOS["state"]))
         if qos != "image":
             opts["congestion_control"] = zenoh.CongestionControl.BLOCK
-        return self.node._keep(
+        pub = self.node._keep(
             self.node.session.declare_publisher(
                 key_of(key, self.node.namespace), encoding=encoding_of(self.fmt), **opts
             )
         )
+        # A new publisher knows the subscribers only once the router has told it, and
+        # what it puts before that goes nowhere: a replay at --rate 50 sent its 200
+        # messages within 4 ms and a subscriber got a third of them on a loaded machine.
+        # Each new publisher waits for a match, all of them together MATCH_WAIT_S at most
+        # (a replay into a network with nobody listening pays it once).
+        if self._match_deadline is None:
+            self._match_deadline = time.monotonic() + MATCH_WAIT_S
+        while not pub.matching_status.matching and time.monotonic() < self._match_deadline:
+            time.sleep(0.005)
+        return pub
 
     def _prepare(self, ch: Channel, state: Scan) -> Track:
         sch = state.schemas.get(ch.schema_id)
