@@ -487,7 +487,9 @@ def test_record_a_simulation_in_simulated_time(tmp_path: Path) -> None:
     assert all(b > a for a, b in itertools.pairwise(stamps))
     assert stamps[0] >= (t_start - 1.0) * 1e9  # simulation time, not the wall clock
     span = max(t for v in by.values() for t, _ in v) - min(t for v in by.values() for t, _ in v)
-    assert 2.0e9 <= span < 3.0e9  # --duration is simulated seconds (and a stop takes a cycle)
+    # --duration is simulated seconds: 2 s of 200 Hz stamps span 1.995 s at least (and a
+    # stop takes a cycle)
+    assert 1.99e9 <= span < 3.0e9, span
     assert 0.8 * 200 * 2 <= len(joints) <= 200 * 2.5
     clocks = [c["clock"]["sec"] * 10**9 + c["clock"]["nanosec"] for _, c in by["/clock"]]
     assert all(b > a for a, b in itertools.pairwise(clocks))

@@ -123,11 +123,14 @@ def _drive_back(ctx: Context, start: tuple[float, float, float], limit_s: float)
             t0 = t0 or now
             x, y, _ = _pose(msg)
             ahead = (x - start[0]) * cos + (y - start[1]) * sin
-            # stop short by what the base covers while a command is on its way
-            if ahead <= SPEED * 0.05 or now - t0 >= limit_s * 1e9:
+            if ahead <= 0.005 or now - t0 >= limit_s * 1e9:
                 return
             if now - last >= 0.1e9:
-                ctx.robot.publish(CMD_VEL, {"linear": {"x": -SPEED}})
+                # slower as it nears the start (1/s of what is left, 1 cm/s at least): what
+                # it covers while odometry and the command cross a laggy hop shrinks with
+                # it (5.5 cm past the start at full speed through the front gateway)
+                v = max(0.01, min(SPEED, 1.0 * ahead))
+                ctx.robot.publish(CMD_VEL, {"linear": {"x": -v}})
                 last = now
 
 
@@ -159,7 +162,7 @@ def drive(ctx: Context) -> str:
         ctx.robot.publish(CMD_VEL, {})
         _at_rest(ctx, WATCHDOG_S)
         mid = _pose(ctx.robot.next(ODOM, timeout=ctx.options.timeout))
-        _drive_back(ctx, start, 2 * DRIVE_S)
+        _drive_back(ctx, start, 6 * DRIVE_S)
     finally:
         ctx.robot.publish(CMD_VEL, {})
     _at_rest(ctx, WATCHDOG_S)
