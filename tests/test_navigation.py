@@ -23,7 +23,7 @@ from gateway.client import Robot, connect
 from gateway.server import Gateway
 from schemas import GatewayInfo, OccupancyGrid, PoseStamped, TFMessage
 
-from .conftest import free_port, locator
+from .conftest import free_port, locator, wait_until
 from .sim_helpers import sim_wait
 
 #: a loop through both rooms and the doorway, clear of the table and the shelf
@@ -278,7 +278,8 @@ def test_map_by_driving_then_localize_on_the_new_map(nav: tuple[SimBackend, Robo
     result, fb = switch(robot, 3)
     assert result.success, result.message
     assert "stopping localization_node" in fb and "starting mapping_node" in fb
-    assert any("started mapping_node" in s for s in fb)
+    # the last step's feedback and the result cross on different paths: it may come after
+    assert wait_until(lambda: any("started mapping_node" in s for s in fb), 10), fb
     av = availability(robot)  # the info follows the mode
     assert av["/mapping_node/start_mapping"] and not av["/localization_node/relocalization"]
     assert not av["/feedback/chassis_pose"]  # until mapping starts (ruling 14)
