@@ -224,22 +224,21 @@ class SimCameras:
         way, its shared-memory pool released."""
         self._stopping = True
         proc = self.proc
-        if proc is None or proc.poll() is not None:
+        if proc is None:
             return
-        _renice(proc.pid, os.getpriority(os.PRIO_PROCESS, 0))
-        with contextlib.suppress(OSError):
+        if proc.poll() is None:
+            _renice(proc.pid, os.getpriority(os.PRIO_PROCESS, 0))
             if not self.ready.is_set():
-                proc.terminate()
-            if proc.stdin is not None:
+                with contextlib.suppress(OSError):
+                    proc.terminate()
+        if proc.stdin is not None:  # also when it has gone: the pipe is ours to close
+            with contextlib.suppress(OSError):
                 proc.stdin.close()
 
     def stop(self) -> None:
         self.closing()
         proc = self.proc
         if proc is not None:
-            if proc.stdin is not None:  # (closing() leaves a renderer already gone alone)
-                with contextlib.suppress(OSError):
-                    proc.stdin.close()
             try:
                 proc.wait(timeout=5)
             except (subprocess.TimeoutExpired, OSError):
