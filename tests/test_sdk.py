@@ -259,6 +259,37 @@ def test_cancelling_the_awaiting_task_cancels_the_goal(robot: Robot, sim: Any) -
     statuses.close()
 
 
+def test_cancelling_the_task_while_its_goal_is_sent_cancels_the_goal(
+    robot: Robot, sim: Any
+) -> None:
+    """The task is cancelled before the goal's acceptance came back: the goal that was on
+    its way is cancelled once accepted, not left running with nobody to cancel it."""
+    slow_from_home(robot)
+    statuses = _statuses(robot)
+    before = {g.goal_id for g in a.status_list} if (a := statuses.latest()) else set()
+
+    async def main() -> None:
+        async with connect_async(sim[1]) as arobot:
+            task = asyncio.create_task(arobot.action(MOVE, SLOW_TORSO))
+            await asyncio.sleep(0)  # the task runs until it waits for the acceptance
+            task.cancel()
+            with pytest.raises(asyncio.CancelledError):
+                await task
+
+    asyncio.run(main())
+
+    def new_goal() -> str | None:
+        a = statuses.latest()
+        ids = [g.goal_id for g in a.status_list if g.goal_id not in before] if a else []
+        return ids[0] if ids else None
+
+    assert wait_until(new_goal, 10), "the goal was never sent"
+    goal_id = new_goal()
+    assert goal_id is not None
+    assert _final(statuses, goal_id, timeout=60, robot=robot) == S.STATUS_CANCELED
+    statuses.close()
+
+
 def test_leaving_a_goal_handle_cancels_it(robot: Robot) -> None:
     slow_from_home(robot)
     with robot.send_goal(MOVE, SLOW_TORSO) as g:

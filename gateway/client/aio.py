@@ -27,7 +27,7 @@ from .aparts import (
     AsyncTorso,
 )
 from .connection import ConnectionState
-from .goals import AsyncGoal
+from .goals import AsyncGoal, sent
 from .robot import Robot, connect
 from .state import RobotState
 from .subscription import AsyncSubscription
@@ -387,7 +387,7 @@ class AsyncRobot:
         on_feedback: Callable[[Any], None] | None = None,
         timeout: float = 10.0,
     ) -> AsyncGoal:
-        g = await asyncio.to_thread(self.sync.send_goal, name, goal, on_feedback, timeout)
+        g = await sent(lambda: self.sync.send_goal(name, goal, on_feedback, timeout), lambda g: g)
         return AsyncGoal(g)
 
     async def action(

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, Literal
 from schemas import MoveRobot_Result
 
 from ..transport.errors import Timeout
-from .goals import AsyncGoal
+from .goals import AsyncGoal, Goal, sent
 from .handles import Motion, Reach, Stream
 from .navigation import AsyncNavigation
 from .parts import Arm, Base, Gripper, Group, Hand, Joints, Torso
@@ -31,6 +31,10 @@ from .parts import Arm, Base, Gripper, Group, Hand, Joints, Torso
 if TYPE_CHECKING:
     from .handles import ArrayLike
     from .state import Array
+
+
+def _goal(m: Motion) -> Goal:
+    return m.goal
 
 
 class AsyncMotion:
@@ -169,7 +173,7 @@ class AsyncGroup:
     async def move_joint(self, q: ArrayLike, timeout: float = 10.0) -> AsyncMotion:
         """Send the motion; returns its handle once accepted: ``await`` it for the
         result."""
-        return AsyncMotion(await asyncio.to_thread(self.sync.move_joint, q, timeout))
+        return AsyncMotion(await sent(lambda: self.sync.move_joint(q, timeout), _goal))
 
     def stream(self, timeout: float = 10.0) -> AsyncStream:
         return AsyncStream(self.sync.stream(timeout))
@@ -190,7 +194,7 @@ class AsyncArm(AsyncGroup):
         return np.concatenate([st.left_pose, st.right_pose])
 
     async def move_line(self, pose: ArrayLike, timeout: float = 10.0) -> AsyncMotion:
-        return AsyncMotion(await asyncio.to_thread(self.sync.move_line, pose, timeout))
+        return AsyncMotion(await sent(lambda: self.sync.move_line(pose, timeout), _goal))
 
     def stream(
         self, timeout: float = 10.0, kind: Literal["joint", "pose"] = "joint"
@@ -206,7 +210,7 @@ class AsyncTorso(AsyncGroup):
         return self.sync.robot._state(0.0).torso_pose.copy()
 
     async def move_line(self, pose: ArrayLike, timeout: float = 10.0) -> AsyncMotion:
-        return AsyncMotion(await asyncio.to_thread(self.sync.move_line, pose, timeout))
+        return AsyncMotion(await sent(lambda: self.sync.move_line(pose, timeout), _goal))
 
 
 class AsyncJoints:

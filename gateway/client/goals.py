@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import Generator
-from typing import Any
+from collections.abc import Callable, Generator
+from typing import Any, TypeVar
 
 from schemas import TERMINAL, CancelGoalResponse, GetResultResponse
 
@@ -23,6 +23,25 @@ log = logging.getLogger("robot_gateway.client")
 
 #: How long a cancel sent on the way out (Ctrl-C, task cancelled, ``with`` left) may take.
 CANCEL_TIMEOUT_S = 2.0
+
+T = TypeVar("T")
+
+
+async def sent(send: Callable[[], T], goal_of: Callable[[T], Goal]) -> T:
+    """``send()`` (which sends a goal and returns once it is accepted) in a thread.
+
+    If the awaiting task is cancelled before the goal is accepted, the goal that the
+    thread is still sending would run on with nobody to cancel it: it is cancelled as
+    soon as it is known, then the cancellation goes on."""
+    import asyncio
+
+    started = asyncio.ensure_future(asyncio.to_thread(send))
+    try:
+        return await asyncio.shield(started)
+    except asyncio.CancelledError:
+        with contextlib.suppress(Exception):  # refused or unreachable: nothing runs
+            await asyncio.to_thread(goal_of(await started)._cancel_quietly)
+        raise
 
 
 class Goal:
