@@ -138,8 +138,9 @@ def test_negative_stamps_are_accepted_as_in_ros(null_gw: tuple[Gateway, Raw]) ->
 # --- item 2: oversize input is refused by its length -----------------------------------
 
 MB = 1024 * 1024
-#: Over every class limit (64 KiB) and under Zenoh's own (1 MiB), which Zenoh 1.10 applies
-#: erratically below about 16 MB: this size always reaches the gateway's length check.
+#: Over every class limit (64 KiB) and under Zenoh's own (1 MiB), which holds only over the
+#: network (a local sender's shared memory carries up to 16 MiB past it): this size always
+#: reaches the gateway's length check.
 BIG = 512 * 1024
 
 

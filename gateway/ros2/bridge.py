@@ -49,7 +49,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from rclpy.signals import SignalHandlerOptions
 
 from gateway.client import Robot, connect
-from gateway.transport import CODEC, ActionClient, GoalRejected, ServiceError
+from gateway.transport import CODEC, ActionClient, GoalRejected, PayloadError, ServiceError
 from gateway.transport.action_client import ClientGoal
 from gateway.transport.keys import gateway_key
 from schemas import (
@@ -257,7 +257,7 @@ class Bridge:
             req = read(request)
             try:
                 reply = self.robot.node.query(key, srv.Response, req, timeout=30)
-            except (ServiceError, TimeoutError) as e:
+            except (ServiceError, PayloadError, TimeoutError) as e:
                 code = getattr(e, "code", "timeout")
                 text = getattr(e, "message", str(e))
                 if says_failed:
@@ -299,7 +299,7 @@ class Bridge:
                 return GoalResponse.REJECT
             try:  # the goal goes as builtins: the gateway checks it, as a Zenoh one
                 zgoal = client.send_goal(from_ros(goal_request, act.Goal))  # type: ignore[arg-type]
-            except (GoalRejected, TimeoutError, ServiceError) as e:
+            except (GoalRejected, PayloadError, TimeoutError, ServiceError) as e:
                 log.info("%s: goal rejected: %s", name, e)
                 return GoalResponse.REJECT
             with lock:

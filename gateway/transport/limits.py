@@ -38,8 +38,10 @@ INPUT_LIMITS: Final[Mapping[InputClass, int]] = MappingProxyType(
 #: ``transport/link/rx/max_message_size`` of the gateway's session: the largest class
 #: limit, rounded up to a MiB. Zenoh drops a message above it while reassembling it,
 #: before Python sees it (a query then times out instead of getting ``too_large``).
-#: Zenoh 1.10 enforces it only from about 16 MB (measured); anything smaller that
-#: gets through is refused by the length check.
+#: It bounds what crosses the network only: a local sender's message that fits its
+#: shared-memory pool (Zenoh's ``transport_optimization``, 16 MiB by default) arrives as
+#: a reference, never reassembled, and is refused by the length check. The SDK refuses
+#: anything over :data:`INPUT_LIMITS` before sending it (``query.get``, ``Publisher``).
 ZENOH_MAX_MESSAGE: Final = 1024 * 1024
 
 #: How much of a client's text a refusal may carry, and the longest message or field.

@@ -7,7 +7,8 @@ from typing import TYPE_CHECKING, Any, Final
 
 import zenoh
 
-from .codec import CODEC, MIME, Format, format_of
+from .codec import CODEC, MIME, Format, PayloadError, format_of
+from .limits import INPUT_LIMITS, too_large
 
 if TYPE_CHECKING:
     from .node import Node
@@ -72,9 +73,17 @@ class Publisher:
             key, encoding=encoding_of(self._fmt), **QOS.get(qos, QOS["state"])
         )
         self.key = key
+        #: A command longer than the gateway accepts is refused here, unsent.
+        self._limit = INPUT_LIMITS["command"] if qos == "command" else None
 
     def put(self, msg: object) -> None:
-        self._pub.put(self._codec.encode(msg, self._fmt))
+        """Encode and send ``msg``; a command over the gateway's limit raises PayloadError
+        ``too_large`` and is not sent (the gateway would refuse it by its length)."""
+        payload = self._codec.encode(msg, self._fmt)
+        if self._limit is not None and len(payload) > self._limit:
+            message = f"{self.key}: {too_large(len(payload), 'command')}; not sent"
+            raise PayloadError("too_large", message)
+        self._pub.put(payload)
 
     @property
     def matching(self) -> bool:

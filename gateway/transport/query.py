@@ -12,6 +12,7 @@ from schemas import ErrorReply
 
 from .codec import CODEC, Format, PayloadError, format_of
 from .errors import ServiceError
+from .limits import INPUT_LIMITS, input_class, too_large
 from .publisher import _bytes, encoding_of
 
 T = TypeVar("T", bound=msgspec.Struct)
@@ -26,8 +27,14 @@ def get(
     handler: Any,
 ) -> Any:
     """``session.get`` of ``key`` with ``request`` encoded as ``fmt`` (a query with no
-    payload asks for its reply's encoding with ``?encoding=``), at command priority."""
+    payload asks for its reply's encoding with ``?encoding=``), at command priority.
+
+    A request longer than the gateway accepts for ``key``'s class raises PayloadError
+    ``too_large`` here, before anything is sent: past Zenoh's message limit the gateway
+    would never see it, and the query would only time out once it had all crossed."""
     payload = CODEC.encode(request, fmt) if request is not None else None
+    if payload is not None and len(payload) > INPUT_LIMITS[klass := input_class(key)]:
+        raise PayloadError("too_large", f"{key}: {too_large(len(payload), klass)}; not sent")
     params = "" if payload is not None else f"?encoding={fmt}"
     kw: dict[str, Any] = {} if handler is None else {"handler": handler}
     return session.get(
