@@ -3,7 +3,9 @@
 Starts ``rgw sim`` in a process group of its own, waits until ``_gateway/info``
 answers, waits ``delay`` more seconds and sends SIGINT to that group (what a terminal's
 Ctrl-C does), then measures how long until the gateway's process and every process it
-started have exited. The grid: each delay in ``--delays`` ``--repeat`` times.
+started have exited. The grid: each delay in ``--delays`` ``--repeat`` times. Each run
+also notes the exit code and the shared-memory files (``/dev/shm``) the gateway and its
+children had mapped at the signal, and reports those still there after the exit.
 
     .venv/bin/python bench/shutdown.py                      # 0 0.1 0.3 0.5 1 2 s, 5 times
     .venv/bin/python bench/shutdown.py --delays 0 1 --repeat 2
@@ -20,7 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import psutil
@@ -37,6 +39,7 @@ class Outcome:
     code: int | None
     stragglers: list[int]  # pids still alive at the limit (killed by the bench)
     log: str
+    shm_left: list[str] = field(default_factory=list)  # mapped at the signal, there after
 
 
 def free_port() -> int:
@@ -104,6 +107,7 @@ def one(delay: float, *extra: str, start_timeout: float = 120.0, after_child: st
                 seen.update(c.pid for c in me.children(recursive=True))
                 time.sleep(0.01)
             seen.update(c.pid for c in me.children(recursive=True))
+            shm = _shm_mapped([proc.pid, *seen])
             os.killpg(proc.pid, signal.SIGINT)  # the group this bench started
             t0 = time.monotonic()
             code = None
@@ -117,12 +121,29 @@ def one(delay: float, *extra: str, start_timeout: float = 120.0, after_child: st
             stragglers = [p for p in seen if psutil.pid_exists(p) and _running(p)]
             if proc.poll() is None:
                 stragglers.append(proc.pid)
-            return Outcome(delay, exit_s, proc.poll(), stragglers, log_path.read_text()[-3000:])
+            left = sorted(p for p in shm if Path(p).exists())
+            log_text = log_path.read_text()[-3000:]
+            return Outcome(delay, exit_s, proc.poll(), stragglers, log_text, left)
         finally:
             for pid in [*seen, proc.pid]:  # only what this run started
                 if psutil.pid_exists(pid) and _running(pid):
                     os.kill(pid, signal.SIGKILL)
             proc.wait(timeout=10)
+
+
+def _shm_mapped(pids: list[int]) -> set[str]:
+    """The ``/dev/shm`` files that these processes have mapped."""
+    out: set[str] = set()
+    for pid in pids:
+        try:
+            maps = Path(f"/proc/{pid}/maps").read_text()
+        except OSError:  # gone already
+            continue
+        for line in maps.splitlines():
+            path = line.split(maxsplit=5)[-1] if line.count(" ") >= 5 else ""
+            if path.startswith("/dev/shm/"):
+                out.add(path.removesuffix(" (deleted)"))
+    return out
 
 
 def _cmdline(p: psutil.Process) -> str:
@@ -149,16 +170,29 @@ def main() -> int:
     worst = 0.0
     failures = 0
     for d in a.delays:
-        times = []
+        times, codes, shm_left = [], [], 0
         for _ in range(a.repeat):
             o = one(d, *a.extra)
             times.append(o.exit_s)
+            codes.append(o.code)
+            shm_left += len(o.shm_left)
             worst = max(worst, o.exit_s)
-            if o.exit_s > LIMIT_S or o.stragglers:
+            if o.exit_s > LIMIT_S or o.stragglers or o.shm_left or o.code != 0:
                 failures += 1
-                print(f"  delay {d}: {o.exit_s:.2f} s, stragglers {o.stragglers}\n{o.log}")
-        print(f"delay {d:4.1f} s: exit {min(times):.2f} .. {max(times):.2f} s over {a.repeat}")
-    print(f"worst {worst:.2f} s; {failures} runs over {LIMIT_S} s or with a child left")
+                print(
+                    f"  delay {d}: {o.exit_s:.2f} s, code {o.code}, stragglers {o.stragglers},"
+                    f" shared memory left {o.shm_left}\n{o.log}"
+                )
+        print(
+            f"delay {d:4.1f} s: exit {min(times):.2f} .. {max(times):.2f} s over {a.repeat};"
+            f" codes {codes}; shared memory files left {shm_left}; load"
+            f" {os.getloadavg()[0]:.1f}",
+            flush=True,
+        )
+    print(
+        f"worst {worst:.2f} s; {failures} runs over {LIMIT_S} s, with a child or shared"
+        " memory left, or not exit code 0"
+    )
     return 1 if failures else 0
 
 
