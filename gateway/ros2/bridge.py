@@ -75,6 +75,7 @@ from .convert import (
     to_ros,
     wire_view,
 )
+from .qos_events import quiet_publisher, quiet_subscription
 from .topics import LatchedTopic, LazyTopic
 
 log = logging.getLogger("robot_gateway.ros2")
@@ -219,7 +220,9 @@ class Bridge:
     def _topic_out(
         self, name: str, cls: Any, struct: type[msgspec.Struct], qos: QoSProfile
     ) -> None:
-        pub = self.node.create_publisher(cls, self.ros_name(name), qos)
+        pub = self.node.create_publisher(
+            cls, self.ros_name(name), qos, event_callbacks=quiet_publisher()
+        )
         view = wire_view(struct)  # decoded without copies or second checks
         self._lazy.append(LazyTopic(self, name, pub, cls, view))
 
@@ -242,6 +245,7 @@ class Bridge:
                 on_ros,
                 qos,
                 callback_group=MutuallyExclusiveCallbackGroup(),
+                event_callbacks=quiet_subscription(),
             )
         )
 
@@ -424,7 +428,9 @@ class Bridge:
         except Exception as e:  # no robot model on this backend, or no std_msgs
             log.info("/robot_description, /tf, /tf_static: not published (%s)", e)
             return
-        pub = self.node.create_publisher(cls, self.ros_name("/robot_description"), LATCHED)
+        pub = self.node.create_publisher(
+            cls, self.ros_name("/robot_description"), LATCHED, event_callbacks=quiet_publisher()
+        )
         pub.publish(cls(data=body.data))
         self._keep.append(pub)
         log.info("/robot_description: the URDF, latched (%d bytes)", len(body.data))

@@ -25,6 +25,7 @@ from rclpy.qos import QoSProfile
 from gateway.transport import CODEC, format_of
 
 from .convert import ros_filler, wire_view
+from .qos_events import quiet_publisher
 
 log = logging.getLogger("robot_gateway.ros2")
 
@@ -107,7 +108,9 @@ class LatchedTopic:
         content: Callable[[Any], Hashable],
     ) -> None:
         self.name = name
-        self.pub = bridge.node.create_publisher(cls, bridge.ros_name(name), qos)
+        self.pub = bridge.node.create_publisher(
+            cls, bridge.ros_name(name), qos, event_callbacks=quiet_publisher()
+        )
         self.published = 0
         view = wire_view(struct)
         decoders = {f: CODEC.decoder(view, f) for f in ("msgpack", "json")}
