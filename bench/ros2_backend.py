@@ -78,9 +78,11 @@ def watch(sim: object, front: object, key: str, seconds: float) -> tuple[Arrival
         direct.at.clear()
         hop.at.clear()
     time.sleep(seconds)
-    for s in subs:
-        s.undeclare()
-    time.sleep(0.5)  # the hop's last messages
+    # the window is the direct copies': the hop's copies of its last messages are still
+    # on their way when it closes (undeclared at once, they were counted as lost)
+    subs[0].undeclare()
+    time.sleep(0.5)
+    subs[1].undeclare()
     return direct, hop
 
 
@@ -117,12 +119,12 @@ def main() -> None:
     c_lat, c_n, c_both = added(cd, ch)
     print(f"# ros2 backend: {machine()}, load average {load0[0]:.1f} -> {load1[0]:.1f}")
     print(
-        f"- /feedback/joint through the hop: {len(jh.at) / a.seconds:.1f} Hz "
+        f"- /feedback/joint through the hop: {j_both / a.seconds:.1f} Hz "
         f"(direct {j_n / a.seconds:.1f} Hz), {j_both}/{j_n} of the direct messages came "
         f"through; added latency {pct(j_lat)}"
     )
     print(
-        f"- /camera/left_eye 640x480 through the hop: {len(ch.at) / a.seconds:.1f} Hz "
+        f"- /camera/left_eye 640x480 through the hop: {c_both / a.seconds:.1f} Hz "
         f"(direct {c_n / a.seconds:.1f} Hz), {c_both}/{c_n} came through; added latency "
         f"{pct(c_lat)}"
     )
