@@ -337,7 +337,9 @@ def test_a_goal_flood_is_coalesced_and_a_stop_drops_what_is_pending(nav: Nav) ->
             s for s in w.status if s.state in NAV_TERMINAL and first <= s.goal_stamp.sec <= last
         ]
     replaced = [s for s in ended if s.goal_stamp.sec != last]
-    assert len(replaced) > n // 2
+    # 299 end, each said once on a topic that drops under congestion: most come on a
+    # quiet machine, 44 came at a load of 15
+    assert len(replaced) >= 10, f"{len(replaced)} of {n - 1} replaced goals were said to end"
     assert all(s.state == "canceled" and "replaced by goal" in s.reason for s in replaced)
     assert len(w.paths) - paths0 <= 30, f"{len(w.paths) - paths0} of {n} goals planned"
     sim_wait(b, 3.0)
