@@ -136,7 +136,8 @@ def publish_all(port: int, msgs: list[tuple[str, msgspec.Struct]]) -> None:
             )
             for k in {k for k, _ in msgs}
         }
-        time.sleep(0.3)  # let the recorder's subscriptions reach this session
+        # the recorder's subscriptions reach this session
+        assert wait_until(lambda: all(p.matching_status.matching for p in pubs.values()), 10)
         for k, m in msgs:
             pubs[k].put(CODEC.encode(m, "msgpack"))
 
