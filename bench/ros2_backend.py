@@ -16,6 +16,12 @@ message by message, with no clock shared across processes needed:
 * ``/camera/left_eye`` (640x480 rgb8 at 15 Hz): the rate through the hop and its added
   latency;
 * a service round trip, ``/map_manager/get_map_name``, direct and through the hop.
+
+``--split`` also puts an rclpy node in this process, on the stand-in's ROS domain, to
+say where the hop's time goes: a subscriber of ``/feedback/joint`` (reliable, depth 100)
+gives each message's arrival on ROS, so ``sim Zenoh -> ROS here`` is the bridge and DDS,
+``ROS here -> hop`` the front gateway and its Zenoh; an rclpy client calls the bridge's
+``get_map_name`` directly (the bridge and DDS without the front gateway).
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -35,7 +42,7 @@ import numpy as np
 
 from bench.common import machine
 from gateway.client import connect
-from tests.standin import StandIn
+from tests.standin import StandIn, ros_env
 
 
 class Arrivals:
@@ -67,7 +74,9 @@ def pct(a: np.ndarray) -> str:
     return f"median {p50:.2f} ms, p90 {p90:.2f} ms, p99 {p99:.2f} ms"
 
 
-def watch(sim: object, front: object, key: str, seconds: float) -> tuple[Arrivals, Arrivals]:
+def watch(
+    sim: object, front: object, key: str, seconds: float, probe: RosProbe | None = None
+) -> tuple[Arrivals, Arrivals]:
     direct, hop = Arrivals(), Arrivals()
     subs = [
         sim.node.session.declare_subscriber(key, direct.on),  # type: ignore[attr-defined]
@@ -77,13 +86,80 @@ def watch(sim: object, front: object, key: str, seconds: float) -> tuple[Arrival
     with direct.lock, hop.lock:
         direct.at.clear()
         hop.at.clear()
+    if probe is not None:
+        probe.record(True)
     time.sleep(seconds)
     # the window is the direct copies': the hop's copies of its last messages are still
     # on their way when it closes (undeclared at once, they were counted as lost)
     subs[0].undeclare()
     time.sleep(0.5)
     subs[1].undeclare()
+    if probe is not None:
+        probe.record(False)
     return direct, hop
+
+
+class RosProbe:
+    """An rclpy node in this process on the stand-in's graph (``--split``)."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        from gateway.ros2.convert import ros_class
+        from schemas import BY_NAME
+
+        self.rclpy = rclpy
+        rclpy.init()
+        self.node = Node("bench_ros2_backend_probe")
+        self.joints = Arrivals()
+        self.joints.at.clear()
+        self._recording = False
+        joint_cls = ros_class(BY_NAME["/feedback/joint"].type)
+        self.srv_cls = ros_class(BY_NAME["/map_manager/get_map_name"].type)
+        self.node.create_subscription(
+            joint_cls,
+            "/feedback/joint",
+            self._on_joint,
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+        )
+        self.client: Any = self.node.create_client(self.srv_cls, "/map_manager/get_map_name")
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        threading.Thread(target=self.executor.spin, daemon=True).start()
+
+    def _on_joint(self, msg: object) -> None:
+        t = time.perf_counter()
+        st = msg.header.stamp  # type: ignore[attr-defined]
+        if self._recording:
+            with self.joints.lock:
+                self.joints.at[(st.sec, st.nanosec)] = t
+
+    def record(self, on: bool) -> None:
+        with self.joints.lock:
+            if on:
+                self.joints.at.clear()
+            self._recording = on
+
+    def round_trips(self, n: int) -> np.ndarray:
+        if not self.client.wait_for_service(timeout_sec=10):
+            return np.array([])
+        out = []
+        for _ in range(n):
+            done = threading.Event()
+            t0 = time.perf_counter()
+            future = self.client.call_async(self.srv_cls.Request())
+            future.add_done_callback(lambda _f, done=done: done.set())  # type: ignore[misc]
+            done.wait(10)
+            out.append((time.perf_counter() - t0) * 1e3)
+        return np.array(out)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown()
 
 
 def round_trips(robot: object, n: int) -> np.ndarray:
@@ -100,20 +176,32 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--calls", type=int, default=100)
     ap.add_argument("--domain", type=int, default=60 + os.getpid() % 10)
+    ap.add_argument("--split", action="store_true", help="where the hop's time goes")
     a = ap.parse_args()
+    probe: RosProbe | None = None
+    rt_ros = np.array([])
     with tempfile.TemporaryDirectory() as folder:
         st = StandIn(Path(folder), a.domain)
         try:
             st.start()
+            if a.split:  # this process on the stand-in's graph, as its children are
+                os.environ.update(
+                    {k: v for k, v in ros_env(a.domain).items() if k.startswith(("ROS_", "FAST"))}
+                )
+                probe = RosProbe()
             with connect(st.sim.locator) as sim, connect(st.front_locator, wait=60) as front:
                 front.next("/feedback/joint", timeout=60)
                 load0 = os.getloadavg()
-                jd, jh = watch(sim, front, "feedback/joint", a.seconds)
+                jd, jh = watch(sim, front, "feedback/joint", a.seconds, probe)
                 cd, ch = watch(sim, front, "camera/left_eye", a.seconds)
                 rt_direct = round_trips(sim, a.calls)
                 rt_hop = round_trips(front, a.calls)
+                if probe is not None:
+                    rt_ros = probe.round_trips(a.calls)
                 load1 = os.getloadavg()
         finally:
+            if probe is not None:
+                probe.close()
             logs = st.stop()
     j_lat, j_n, j_both = added(jd, jh)
     c_lat, c_n, c_both = added(cd, ch)
@@ -132,6 +220,21 @@ def main() -> None:
         f"- /map_manager/get_map_name round trip ({a.calls} calls): direct "
         f"{pct(rt_direct)}; through the hop {pct(rt_hop)}"
     )
+    if probe is not None:
+        with jd.lock, jh.lock, probe.joints.lock:
+            ros = probe.joints.at
+            ks = [k for k in jd.at if k in ros]
+            to_ros = np.array([ros[k] - jd.at[k] for k in ks]) * 1e3
+            front_part = np.array([jh.at[k] - ros[k] for k in ks if k in jh.at]) * 1e3
+        print(
+            f"- /feedback/joint split: {len(ks)}/{j_n} reached ROS here; sim Zenoh -> ROS "
+            f"here (the bridge, DDS) {pct(to_ros)}; ROS here -> through the hop (the front "
+            f"gateway, its Zenoh) {pct(front_part)}"
+        )
+        print(
+            f"- /map_manager/get_map_name split: rclpy here -> the bridge (no front "
+            f"gateway) {pct(rt_ros)}"
+        )
     for name in ("front", "bridge"):
         if "Traceback" in logs.get(name, ""):
             print(f"- {name} log has a traceback:\n{logs[name][-2000:]}")
