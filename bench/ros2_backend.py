@@ -151,7 +151,7 @@ class RosProbe:
             done = threading.Event()
             t0 = time.perf_counter()
             future = self.client.call_async(self.srv_cls.Request())
-            future.add_done_callback(lambda _f, done=done: done.set())  # type: ignore[misc]
+            future.add_done_callback(lambda _f, done=done: done.set())
             done.wait(10)
             out.append((time.perf_counter() - t0) * 1e3)
         return np.array(out)
