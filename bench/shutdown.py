@@ -52,9 +52,16 @@ def info_answers(session: zenoh.Session) -> bool:
     return any(r.ok is not None for r in session.get("_gateway/info", timeout=0.5))
 
 
-def one(delay: float, *extra: str, start_timeout: float = 120.0, after_child: str = "") -> Outcome:
+def one(
+    delay: float,
+    *extra: str,
+    start_timeout: float = 120.0,
+    after_child: str = "",
+    launcher: tuple[str, ...] = ("-m", "cli.main"),
+) -> Outcome:
     """One start, one group SIGINT ``delay`` s after info answers (and, with
-    ``after_child``, after a child whose command line holds it has appeared)."""
+    ``after_child``, after a child whose command line holds it has appeared).
+    ``launcher``: what runs ``rgw`` (``-c`` and a program that calls ``cli.main.main``)."""
     port = free_port()
     with tempfile.TemporaryDirectory() as state:
         log_path = Path(state) / "gateway.log"
@@ -62,8 +69,7 @@ def one(delay: float, *extra: str, start_timeout: float = 120.0, after_child: st
             proc = subprocess.Popen(
                 [
                     sys.executable,
-                    "-m",
-                    "cli.main",
+                    *launcher,
                     "sim",
                     "--listen",
                     f"tcp/127.0.0.1:{port}",
@@ -108,12 +114,18 @@ def one(delay: float, *extra: str, start_timeout: float = 120.0, after_child: st
                 time.sleep(0.01)
             seen.update(c.pid for c in me.children(recursive=True))
             shm = _shm_mapped([proc.pid, *seen])
+            names = {p: _name(p) for p in seen}
             os.killpg(proc.pid, signal.SIGINT)  # the group this bench started
-            t0 = time.monotonic()
+            t0, wall0 = time.monotonic(), time.time()
             code = None
+            gone: dict[str, float] = {}  # the gateway and each child: when it had exited
             while time.monotonic() - t0 < LIMIT_S + 5:
                 code = proc.poll()
+                if code is not None:
+                    gone.setdefault("rgw sim", time.monotonic() - t0)
                 alive = [p for p in seen if psutil.pid_exists(p) and _running(p)]
+                for p in set(seen) - set(alive):
+                    gone.setdefault(f"{names[p]} ({p})", time.monotonic() - t0)
                 if code is not None and not alive:
                     break
                 time.sleep(0.01)
@@ -123,6 +135,10 @@ def one(delay: float, *extra: str, start_timeout: float = 120.0, after_child: st
                 stragglers.append(proc.pid)
             left = sorted(p for p in shm if Path(p).exists())
             log_text = log_path.read_text()[-3000:]
+            order = sorted(gone.items(), key=lambda x: x[1])
+            exits = ", ".join(f"{k} {v:.2f} s" for k, v in order)
+            signalled = time.strftime("%H:%M:%S", time.localtime(wall0)) + f"{wall0 % 1:.3f}"[1:]
+            log_text = f"SIGINT at {signalled}; exits: {exits}\n{log_text}"
             return Outcome(delay, exit_s, proc.poll(), stragglers, log_text, left)
         finally:
             for pid in [*seen, proc.pid]:  # only what this run started
@@ -146,6 +162,17 @@ def _shm_mapped(pids: list[int]) -> set[str]:
     return out
 
 
+def _name(pid: int) -> str:
+    """A child's module or program, for the report: ``backends.navstack.worker``."""
+    try:
+        argv = psutil.Process(pid).cmdline()
+    except psutil.Error:
+        return "?"
+    if "-m" in argv[:-1]:
+        return argv[argv.index("-m") + 1]
+    return Path(argv[0]).name if argv else "?"
+
+
 def _cmdline(p: psutil.Process) -> str:
     try:
         return " ".join(p.cmdline())
@@ -164,6 +191,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--delays", type=float, nargs="+", default=[0, 0.1, 0.3, 0.5, 1, 2])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--verbose", action="store_true", help="every run's exits and log")
     ap.add_argument("extra", nargs="*", help="more rgw sim arguments (after --)")
     a = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f}; limit {LIMIT_S} s")
@@ -177,8 +205,9 @@ def main() -> int:
             codes.append(o.code)
             shm_left += len(o.shm_left)
             worst = max(worst, o.exit_s)
-            if o.exit_s > LIMIT_S or o.stragglers or o.shm_left or o.code != 0:
-                failures += 1
+            failed = o.exit_s > LIMIT_S or bool(o.stragglers or o.shm_left) or o.code != 0
+            failures += failed
+            if failed or a.verbose:
                 print(
                     f"  delay {d}: {o.exit_s:.2f} s, code {o.code}, stragglers {o.stragglers},"
                     f" shared memory left {o.shm_left}\n{o.log}"

@@ -344,7 +344,15 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from .shutdown import Shutdown
 
     # first, so that a signal at any moment of the start-up stops it (cli/shutdown.py)
-    stop = Shutdown(f"rgw {args.command}").install().stop
+    shutdown = Shutdown(f"rgw {args.command}").install()
+    code = serve(args, shutdown.stop)
+    if shutdown.stop.is_set():
+        shutdown.finish()  # closed: the children and the exit within the grace
+    return code
+
+
+def serve(args: argparse.Namespace, stop: threading.Event) -> int:
+    """``rgw sim`` / ``rgw serve`` until ``stop`` is set; the gateway is closed on return."""
     plugin: Any = None
     if args.command == "sim":
         from .extras import require

@@ -18,6 +18,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from types import FrameType
 from typing import Final
 
@@ -36,6 +37,7 @@ class Shutdown:
         self.name = name
         self.grace = grace
         self.stop = threading.Event()
+        self._signalled_at = 0.0  # time.monotonic() of the first signal
 
     def install(self) -> Shutdown:
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -47,6 +49,7 @@ class Shutdown:
             return
         from gateway import children
 
+        self._signalled_at = time.monotonic()
         self.stop.set()
         children.stopping.set()  # a start-up waiting on a child gives up
         t = threading.Timer(self.grace, self._exit_now, args=(signum,))
@@ -64,3 +67,20 @@ class Shutdown:
 
         children.kill_all()  # a child still in its imports would notice only later
         os._exit(128 + signum)
+
+    def finish(self) -> None:
+        """Bound what is left of the exit, once the gateway is closed after a signal.
+
+        Each child gets until the grace to exit and is killed then. The interpreter's
+        own exit comes next (non-daemon Zenoh callback threads joined, modules and native
+        objects destroyed): 90 % of the whole exit at load 11 (0.4-1.2 s after a close of
+        0.05-0.12 s), and past 5 s at load 20-25, with exit code 0, because the grace
+        timer is a daemon thread, which no longer runs once the interpreter finalizes. So
+        the kernel bounds it: SIGALRM, whose default action ends the process, half a
+        second after the grace (the process then ends by that signal)."""
+        from gateway import children
+
+        deadline = self._signalled_at + self.grace
+        children.reap(deadline)
+        signal.signal(signal.SIGALRM, signal.SIG_DFL)
+        signal.setitimer(signal.ITIMER_REAL, max(0.05, deadline + 0.5 - time.monotonic()))

@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import subprocess
 import threading
+import time
 from typing import Any
 
 #: Set once the process is stopping (SIGINT/SIGTERM, cli/shutdown.py): a start-up step
@@ -46,3 +47,14 @@ def kill_all() -> int:
         with contextlib.suppress(OSError):
             p.kill()
     return len(alive)
+
+
+def reap(deadline: float) -> int:
+    """Wait for every registered child until ``deadline`` (``time.monotonic()``), then
+    SIGKILL those still running; returns how many were killed."""
+    with _lock:
+        procs = list(_procs)
+    for p in procs:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            p.wait(timeout=max(0.0, deadline - time.monotonic()))
+    return kill_all()

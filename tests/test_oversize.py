@@ -22,6 +22,8 @@ from schemas import JOINT_NAMES
 
 from .sim_helpers import prop, recording, sim_gateway, sim_wait
 
+pytestmark = pytest.mark.slow  # a simulator per test (2-3 s each)
+
 MB30 = 30_000_000
 REST = 0.02  # rad/s: the fastest joint of a robot standing still
 

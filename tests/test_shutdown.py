@@ -22,6 +22,33 @@ def test_a_group_sigint_during_the_start_up_stops_everything_within_5_s(delay: f
     assert "Traceback" not in o.log, o.log
 
 
+#: ``rgw`` with an object that takes 20 s to destroy when the interpreter tears its modules
+#: down: what a loaded machine made of the real teardown (Zenoh's threads joined, MuJoCo,
+#: numpy), past 5 s at load 20-25, where the grace timer (a daemon thread) no longer runs
+SLOW_TEARDOWN = (
+    "-c",
+    "import sys, time\n"
+    "class SlowTeardown:\n"
+    "    def __del__(self):\n"
+    "        time.sleep(20)\n"
+    "keep = SlowTeardown()\n"
+    "from cli.main import main\n"
+    "sys.exit(main(sys.argv[1:]))\n",
+)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_a_slow_interpreter_exit_is_cut_at_the_grace() -> None:
+    """Closed within a second, the gateway then exited only once the interpreter's
+    teardown was done (exit code 0 after 6.5 s in the grid at load 25; 20 s here): the
+    kernel's SIGALRM now ends it half a second after the grace, children gone first."""
+    o = one(1.0, "--no-cameras", launcher=SLOW_TEARDOWN)
+    assert not o.stragglers, f"left running: {o.stragglers}\n{o.log}"
+    assert o.exit_s < LIMIT_S, f"{o.exit_s:.2f} s\n{o.log}"
+    assert "Traceback" not in o.log, o.log
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_a_sigint_while_the_cameras_start_ends_cleanly() -> None:
