@@ -76,11 +76,13 @@ class Shutdown:
         objects destroyed): 90 % of the whole exit at load 11 (0.4-1.2 s after a close of
         0.05-0.12 s), and past 5 s at load 20-25, with exit code 0, because the grace
         timer is a daemon thread, which no longer runs once the interpreter finalizes. So
-        the kernel bounds it: SIGALRM, whose default action ends the process, half a
-        second after the grace (the process then ends by that signal)."""
+        the kernel bounds it: SIGALRM, whose default action ends the process, at the
+        grace (the process then ends by that signal). The children are killed half a
+        second before; the handler itself may run a second late on a starved machine,
+        hence no later than the grace."""
         from gateway import children
 
         deadline = self._signalled_at + self.grace
-        children.reap(deadline)
+        children.reap(deadline - 0.5)
         signal.signal(signal.SIGALRM, signal.SIG_DFL)
-        signal.setitimer(signal.ITIMER_REAL, max(0.05, deadline + 0.5 - time.monotonic()))
+        signal.setitimer(signal.ITIMER_REAL, max(0.05, deadline - time.monotonic()))

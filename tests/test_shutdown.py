@@ -42,7 +42,7 @@ SLOW_TEARDOWN = (
 def test_a_slow_interpreter_exit_is_cut_at_the_grace() -> None:
     """Closed within a second, the gateway then exited only once the interpreter's
     teardown was done (exit code 0 after 6.5 s in the grid at load 25; 20 s here): the
-    kernel's SIGALRM now ends it half a second after the grace, children gone first."""
+    kernel's SIGALRM now ends it at the grace, children gone first."""
     o = one(1.0, "--no-cameras", launcher=SLOW_TEARDOWN)
     assert not o.stragglers, f"left running: {o.stragglers}\n{o.log}"
     assert o.exit_s < LIMIT_S, f"{o.exit_s:.2f} s\n{o.log}"
