@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import asyncio
 import math
+import os
+import signal
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -18,6 +20,7 @@ from skimage.graph import MCP_Geometric
 
 from backends.navstack.costmap import ARMS_BOX, Costmap, CostmapParams
 from backends.navstack.map_store import FREE, OCCUPIED, GridMap
+from backends.navstack.navigator import HOLD_S, Navigator
 from backends.navstack.planner import GlobalPlanner, PlanError, path_length
 from backends.navstack.scan import Scan
 from backends.navstack.se2 import wrap
@@ -43,6 +46,7 @@ class Nav:
     robot: Robot
     w: NavWatch
     endpoint: str
+    gw: Gateway
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +68,7 @@ def nav(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Nav]:
         with connect(locator(port), timeout=30) as robot:
             watch = NavWatch(robot)
             assert sim_until(b, lambda: bool(watch.truth), 5.0)
-            yield Nav(b, robot, watch, locator(port))
+            yield Nav(b, robot, watch, locator(port), gw)
             watch.close()
             stops = [e for e in watch.events if e.code == "protective_stop"]
             assert not stops, f"a protective stop: {stops[0]}"
@@ -242,11 +246,9 @@ def test_a_goal_beyond_the_doorway_behind_an_obstacle_is_reached(
     """From the start pose to a goal beyond the 1 m doorway; once the base drives, a
     box the map does not have appears on the straight way: the lidars see it, the path
     is replanned around it, the goal is reached within 0.1 m and 0.15 rad on a path at
-    most 1.35 times the shortest one around the box from where the box appeared, and
+    most 1.25 times the shortest one around the box from where the box appeared, and
     nothing of the robot ever touches the box (MuJoCo's contacts, each cycle: checked by
-    the fixture). The path is 1.21 times the shortest on a quiet machine and 1.17-1.28
-    times beside two CPU hogs, where the base sometimes stops and turns on the spot
-    (docs/navigation.md, "Under load")."""
+    the fixture); beside two CPU hogs too (docs/navigation.md, "Under load")."""
     b, robot, w = nav.b, nav.robot, nav.w
     start = w.pose()
     t0 = b.robot.time
@@ -278,7 +280,7 @@ def test_a_goal_beyond_the_doorway_behind_an_obstacle_is_reached(
     assert t_box > t0 and math.dist(tr[0], start[:2]) < 1.2, "the box came too late"
     driven = float(np.hypot(*np.diff(tr, axis=0).T).sum())
     around = shortest_path((float(tr[0, 0]), float(tr[0, 1])), DOOR_GOAL[:2], box=BOX)
-    assert driven <= 1.35 * around, (driven, around)
+    assert driven <= 1.25 * around, (driven, around)
     last = w.paths[-1]
     assert last.header.frame_id == "map"
     end = last.poses[-1].pose.position
@@ -454,3 +456,54 @@ def test_the_outline_is_the_robots_and_the_doorway_path_clears_the_arms() -> Non
     assert cm.lethal[cm.cell(3.0, 0.0)] == 0 and cm.lethal[cm.cell(3.0, 0.1)] == 1
     path = GlobalPlanner().plan(cm, (4.0, 1.5), (-1.65, -2.06))
     assert (cm.clearance(path) >= ARMS_BOX[2]).all(), float(cm.clearance(path).min())
+
+
+def speed_at(w: NavWatch, t: float | None = None) -> float:
+    """The base's ground-truth speed (m/s) over the 0.1 s before the robot's time ``t``
+    (the newest sample's when None), waited for (ground truth comes over Zenoh)."""
+    deadline = time.monotonic() + 30
+    while True:
+        with w.lock:
+            t_new = w.truth[-1][0]
+            at = t_new if t is None else t
+            tr = np.array([p[:3] for p in w.truth if at - 0.1 <= p[0] <= at])
+        if t_new >= at and len(tr) >= 2 and tr[-1, 0] - tr[0, 0] >= 0.05:
+            return math.dist(tr[0, 1:], tr[-1, 1:]) / float(tr[-1, 0] - tr[0, 0])
+        assert time.monotonic() < deadline, f"no ground truth around t = {at:.2f}"
+        time.sleep(0.01)
+
+
+def test_a_stalled_control_tick_stops_the_base(nav: Nav) -> None:
+    """The estimators' process stops (SIGSTOP, as a loaded machine starves it) while the
+    base drives a goal at speed: the navigator's last twist runs for HOLD_S of the
+    robot's time, then the base is told to stop and brakes at its own limits, instead of
+    driving (or turning) on blind until the chassis's 0.5 s watchdog; once the process
+    goes on, the goal is reached. (Before, the base ran on at full speed: the turns
+    overshot and the corners were passed, docs/navigation.md "Under load".)"""
+    b, robot, w = nav.b, nav.robot, nav.w
+    navigator = next(p for p in nav.gw.providers if isinstance(p, Navigator))
+    eng = navigator.stack.engine
+    assert eng is not None
+    # a long straight stretch in whichever room the base is
+    goal = (-1.5, -1.0, math.pi) if w.pose()[0] < 3.0 else (3.9, 2.0, math.pi / 2)
+    handle = robot.base.navigate_to(*goal)
+    assert sim_until(b, lambda: handle.state == "driving", 10.0), handle
+    t_end = b.robot.time + 20.0
+    while speed_at(w) < 0.3:
+        assert b.robot.time < t_end, "the base never drove at 0.3 m/s"
+        sim_wait(b, 0.04)
+    holds = len(navigator.holds)
+    os.kill(eng.pid, signal.SIGSTOP)
+    try:
+        t0 = b.robot.time
+        sim_wait(b, 0.8)
+    finally:
+        os.kill(eng.pid, signal.SIGCONT)
+    v0 = speed_at(w, t0)
+    # told to stop HOLD_S after the last tick (which came before t0), braking at the
+    # chassis's 0.8 m/s^2: 0.06 m/s left 0.6 s in (from 0.32; the 0.5 s watchdog after
+    # the last tick left 0.2), at rest by 0.8 s
+    assert speed_at(w, t0 + 0.6) < 0.4 * v0, (v0, speed_at(w, t0 + 0.6))
+    assert speed_at(w, t0 + 0.8) < 0.03
+    assert len(navigator.holds) > holds and navigator.holds[-1] - t0 < HOLD_S + 0.05
+    assert handle.result(timeout=300).state == "reached"

@@ -157,3 +157,60 @@ def test_following_the_plan_never_touches_anything() -> None:
         t += dt
     assert out.state == "reached", out
     assert math.dist(pose[:2], DOOR_GOAL[:2]) < 0.1 and abs(wrap(pose[2])) < 0.1
+
+
+@pytest.mark.parametrize("offset", [0.03, 0.05])
+def test_a_base_beside_a_corner_turns_to_the_next_segment_not_round_the_point(
+    offset: float,
+) -> None:
+    """The controller on a unicycle, 0.12 m before a corner and ``offset`` m to the side
+    of the path (where a late tick leaves it under load): it turns by what the path turns
+    and drives on. (Aimed at the corner's point, the carrot's curvature 2 y / L^2 grew
+    without bound as the base came level with it, and the base spun on the spot away
+    from the next segment, then back: 0.35 rad the wrong way at 5 cm.)"""
+    from backends.navstack.controller import Controller
+    from backends.navstack.map_store import FREE
+
+    cm = Costmap(GridMap(np.full((80, 80), FREE, np.int8), 0.05, origin=(-1.0, -2.5, 0.0)))
+    corners = np.array([(0.55, -0.15), (0.64, -0.62), (1.04, -1.0), (1.7, -1.0)])
+    ctl = Controller()
+    ctl.set_path(GlobalPlanner().densify(corners), 0.0)
+    h = np.arctan2(*np.diff(corners, axis=0)[:, ::-1].T)
+    pose = (0.64 - 0.12 * math.cos(h[0]) + offset, -0.62 - 0.12 * math.sin(h[0]), float(h[0]))
+    yaws, t, out = [pose[2]], 0.0, "driving"
+    while t < 30 and out != "arrived":
+        (v, w), out = ctl.step(pose, 0.04, cm)
+        x, y, th = pose
+        pose = (
+            x + v * 0.04 * math.cos(th + w * 0.02),
+            y + v * 0.04 * math.sin(th + w * 0.02),
+            th + w * 0.04,
+        )
+        yaws.append(pose[2])
+        t += 0.04
+    assert out == "arrived" and math.dist(pose[:2], corners[-1]) < 0.04
+    needed = float(np.abs(np.diff(h)).sum() + abs(h[-1]))  # the path's turns, the goal's
+    assert min(yaws) > h[0] - 0.15, "it turned away from the next segment"
+    assert float(np.abs(np.diff(yaws)).sum()) < needed + 0.3
+
+
+def test_creeping_off_after_a_turn_is_not_read_as_blocked() -> None:
+    """Right after a turn on the spot beside a wall the twist is a creep with the turn's
+    wz still ramping down: the arc check looks max_allowed_time_to_collision ahead, not
+    the seconds that the braking distance's 5 cm take at a creep (which swept the
+    outline round by most of a radian into the wall: blocked, a replan, a turn again)."""
+    from backends.navstack.controller import Controller
+    from backends.navstack.map_store import FREE
+
+    cells = np.full((60, 80), FREE, np.int8)
+    cells[40:, :] = OCCUPIED  # a wall from y = 2.0
+    cm = Costmap(GridMap(cells, 0.05))
+    y = 2.0 - 0.58  # the wall 0.58 m to the left of the base's centre
+    at = np.array([[1.0, y, a] for a in (0.0, 0.3, 0.75)])
+    assert cm.footprint_clear(at, 0.01).tolist() == [True, True, False]
+    ctl = Controller()
+    ctl.set_path(GlobalPlanner().densify(np.array([(1.0, y), (3.0, y)])), 0.0)
+    ctl._align = False  # the turn onto the segment is done
+    ctl.cmd = (0.0, 0.24)  # its wz, ramping down
+    _, out = ctl.step((1.0, y, 0.0), 0.04, cm)
+    assert out == "driving"

@@ -67,6 +67,9 @@ class ControllerParams:
     corner_min_angle: float = 0.15
     corner_tolerance: float = 0.05
     align_tolerance: float = 0.08
+    #: a corner counts as reached once the base is level with it (along the segment)
+    #: within this distance of it (m): beside it, off the line
+    corner_reach: float = 0.25
     #: the outline's margin for the arc check while driving (m; turns: none)
     footprint_padding: float = 0.01
 
@@ -133,13 +136,21 @@ class Controller:
         # the end of the segment: the next corner, or the goal
         end_i = self._corners[0] if self._corners else len(self.path) - 1
         d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
-        if self._corners and (d[end_i] < pr.corner_tolerance or self._near >= end_i):
-            self._corners.pop(0)  # the corner is reached: turn to the next segment
+        if self._corners and (
+            d[end_i] < pr.corner_tolerance
+            or self._near >= end_i
+            or (self._along(end_i, x, y) < pr.corner_tolerance and d[end_i] < pr.corner_reach)
+        ):
+            # the corner is reached (or the base is beside it: off the line, a few cm
+            # wide of the corner's point, it would otherwise circle round the point):
+            # turn to the next segment
+            self._corners.pop(0)
             self._align = True
             self._near = end_i
             end_i = self._corners[0] if self._corners else len(self.path) - 1
         end = self.path[end_i]
         dist_end = float(d[end_i])
+        along = self._along(end_i, x, y)
         # the carrot, never beyond the segment's end
         lo = self._near
         window = d[lo : min(lo + 40, end_i + 1)]
@@ -149,7 +160,15 @@ class Controller:
             np.clip(pr.lookahead_time * v_now, pr.min_lookahead_dist, pr.max_lookahead_dist)
         )
         ahead = np.flatnonzero(d[self._near : end_i + 1] >= look)
-        carrot = self.path[self._near + ahead[0]] if len(ahead) else end
+        if len(ahead):
+            carrot = self.path[self._near + ahead[0]]
+        else:
+            # within the lookahead of the segment's end the carrot is a point on the
+            # segment's line beyond its end, as Nav2 RPP's interpolate_curvature_after_goal:
+            # aimed at the end itself, a base a few cm off the line had k = 2 y / L^2
+            # grow without bound and spun on the spot beside the corner (under load,
+            # where the ticks come late and the base is further off the line)
+            carrot = end + self._direction(end_i) * max(look - max(along, 0.0), 0.0)
         c, s = math.cos(yaw), math.sin(yaw)
         dx, dy = carrot[0] - x, carrot[1] - y
         lx, ly = c * dx + s * dy, -s * dx + c * dy
@@ -176,23 +195,26 @@ class Controller:
         if clear < pr.cost_scaling_dist:
             v *= max(clear / pr.cost_scaling_dist, 0.5)
         v = max(v, pr.min_linear_vel)
-        if dist_end < pr.approach_velocity_scaling_dist:  # the goal's, or a corner's
+        left = max(along, 0.0)  # along the segment: beside its end is at its end
+        if left < pr.approach_velocity_scaling_dist:  # the goal's, or a corner's
             v = min(
                 v,
                 max(
-                    v * dist_end / pr.approach_velocity_scaling_dist,
+                    v * left / pr.approach_velocity_scaling_dist,
                     pr.min_approach_linear_velocity,
                 ),
             )
         # and never faster than the ramp can stop from by the end (v^2 = 2 a d): from
         # full speed the 0.4 m of the approach scaling is too short a braking distance,
         # and the base ran 5-10 cm past the goal's 4 cm before it stood (issue 24)
-        stop = math.sqrt(
-            2.0 * pr.max_linear_accel * max(dist_end - 0.5 * pr.xy_goal_tolerance, 0.0)
-        )
+        stop = math.sqrt(2.0 * pr.max_linear_accel * max(left - 0.5 * pr.xy_goal_tolerance, 0.0))
         v = min(v, max(stop, pr.min_approach_linear_velocity))
-        if lx < 0:  # the segment's end is just behind (an overshoot): back onto it
+        if along < 0 and dist_end < pr.min_lookahead_dist:
+            # past the goal (an overshoot): back onto it, steering on the goal itself
             v = -min(v, pr.min_approach_linear_velocity)
+            ex, ey = end[0] - x, end[1] - y
+            lx, ly = c * ex + s * ey, -s * ex + c * ey
+            k = 2.0 * ly / max(lx * lx + ly * ly, 1e-6)
         w = float(np.clip(v * k, -pr.max_angular_vel, pr.max_angular_vel))
         if abs(v * k) > pr.max_angular_vel:
             v = w / k
@@ -202,6 +224,19 @@ class Controller:
             return self.cmd, "blocked"
         self.cmd = cmd
         return cmd, "driving"
+
+    def _direction(self, i: int) -> F64:
+        """The unit direction of the path at its point ``i`` (of the step into it)."""
+        j = max(i, 1)
+        seg = self.path[j] - self.path[j - 1] if len(self.path) > 1 else np.array([1.0, 0.0])
+        n = float(np.hypot(*seg))
+        return seg / n if n > 1e-9 else np.array([1.0, 0.0])
+
+    def _along(self, i: int, x: float, y: float) -> float:
+        """How far (m) the path's point ``i`` lies ahead of (x, y) along the path's
+        direction there: negative once the base is past it."""
+        u = self._direction(i)
+        return float((self.path[i, 0] - x) * u[0] + (self.path[i, 1] - y) * u[1])
 
     def _turn(
         self, err: float, dt: float, cm: Costmap, pose: Pose2
@@ -247,7 +282,12 @@ class Controller:
         length = max(abs(v) * pr.max_allowed_time_to_collision, brake + 0.05)
         n = max(2, math.ceil(length / (0.5 * cm.resolution)))
         dt = length / abs(v) / n
-        th = pose[2] + w * dt * np.arange(1, n + 1, dtype=np.float64)
+        # the heading turns for max_allowed_time_to_collision at most: at a creep (the
+        # first ticks after a turn on the spot, the wz still ramping down) the braking
+        # distance's 5 cm took seconds, swept the outline round by most of a radian
+        # into the next wall, and a clear way read as blocked: stop, replan, turn again
+        t = np.minimum(dt * np.arange(1, n + 1, dtype=np.float64), pr.max_allowed_time_to_collision)
+        th = pose[2] + w * t
         xs = pose[0] + np.cumsum(v * dt * np.cos(th))
         ys = pose[1] + np.cumsum(v * dt * np.sin(th))
         # the whole outline, arms included: with the base's box alone a hand hit the

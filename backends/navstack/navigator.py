@@ -52,6 +52,12 @@ log = logging.getLogger("robot_gateway.navstack")
 GOAL: Final = "/control/nav2_pose"
 NODE: Final = "navigation"
 BASE_COMMANDS: Final = ("/control/cmd_vel", "/control/omni_chassis")
+#: the robot's seconds a control tick's twist is driven at most: when the estimators'
+#: process is late with the next one (a loaded machine starves it for 0.1-0.6 s), the
+#: base is told to stop, as a base's cmd_vel timeout does, rather than turn or roll on
+#: past the heading or the corner the twist was meant for (docs/navigation.md, "Under
+#: load"); three control periods
+HOLD_S: Final = 0.12
 #: on_done(goal_id, state, reason): state "reached", "failed" or "canceled"
 OnDone = Callable[[int, str, str], None]
 
@@ -102,6 +108,15 @@ class Navigator(Provider):
         self._planner: threading.Thread | None = None
         #: the robot's time (s) of each control command applied (benchmarks, tests)
         self.cmd_times: deque[float] = deque(maxlen=5000)
+        #: the robot's time of the running goal's newest twist (None: no goal drives),
+        #: and whether the hold has stopped the base since (HOLD_S)
+        self._cmd_t: float | None = None
+        self._held = False
+        self._hold_seq = 0
+        #: the robot's time (s) of each hold (tests, docs/navigation.md)
+        self.holds: deque[float] = deque(maxlen=1000)
+        self._hold_wake = threading.Condition()
+        self._holder: threading.Thread | None = None
         stack.extra_nodes[NODE] = (self._start_node, self._stop_node)
         stack.on_nav = self._on_nav
 
@@ -115,14 +130,21 @@ class Navigator(Provider):
             hub.tap(name, self._client_drives(name))
         self._planner = threading.Thread(target=self._plan_pending, name="nav-plan", daemon=True)
         self._planner.start()
+        hub.tap("/feedback/odom", self._on_odom)
+        self._holder = threading.Thread(target=self._hold_base, name="nav-hold", daemon=True)
+        self._holder.start()
 
     def stop(self) -> None:
         with self._wake:
             self._stopping = True
             self._pending = None
             self._wake.notify_all()
+        with self._hold_wake:
+            self._hold_wake.notify_all()
         if self._planner is not None:
             self._planner.join(timeout=3)
+        if self._holder is not None:
+            self._holder.join(timeout=3)
         if self.status is not None:
             self.status.stop()
 
@@ -280,6 +302,7 @@ class Navigator(Provider):
         with self._lock:
             a, self._active = self._active, None
             self._pending = None  # a stop or a mode change drops what waits to be planned
+            self._cmd_t = None
         if a is None:
             return
         eng = self.stack.engine
@@ -295,6 +318,7 @@ class Navigator(Provider):
             if a is None or a.goal_id != gid:
                 return
             self._active = None
+            self._cmd_t = None
         self._drive(0.0, 0.0)
         if self.status is not None and (a.finish or state != "reached"):
             self.status.finish(gid, state, reason)
@@ -320,11 +344,42 @@ class Navigator(Provider):
                 self._end(gid, state, reason)
                 return
             t = self.hub.now()
-            self.cmd_times.append(t.sec + 1e-9 * t.nanosec)
+            now = t.sec + 1e-9 * t.nanosec
+            self.cmd_times.append(now)
+            self._cmd_t, self._held = now, False
             self._drive(vx, wz)
             self.status.update(gid, state, dist, reason)
         elif kind == "nav_path":
             self._publish_path(m[2])
+
+    def _on_odom(self, msg: Any) -> None:  # on the loop's thread: keep it short
+        t_cmd = self._cmd_t
+        if t_cmd is None or self._held:
+            return
+        st = msg.header.stamp
+        if st.sec + 1e-9 * st.nanosec - t_cmd > HOLD_S:
+            self._held = True
+            self._hold_seq += 1
+            with self._hold_wake:
+                self._hold_wake.notify_all()
+
+    def _hold_base(self) -> None:
+        """The hold's thread: stops the base once a tick's twist has run HOLD_S of the
+        robot's time with no newer one (off the loop's thread, as every drive is)."""
+        seen = 0
+        while True:
+            with self._hold_wake:
+                if not self._stopping and self._hold_seq == seen:
+                    self._hold_wake.wait(timeout=1.0)
+            if self._stopping:
+                return
+            if self._hold_seq == seen:
+                continue
+            seen = self._hold_seq
+            if self._held and self._active is not None and self._cmd_t is not None:
+                t = self.hub.now()
+                self.holds.append(t.sec + 1e-9 * t.nanosec)
+                self._drive(0.0, 0.0)
 
     def _drive(self, vx: float, wz: float) -> None:
         if self.base is None:
