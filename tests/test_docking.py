@@ -259,3 +259,22 @@ def test_save_charging_pose_then_dock_and_cancel(sim: tuple[SimBackend, Robot, N
 
 def map_folder(robot: Robot) -> Path:
     return Path(robot.call("/map_manager/get_map_folder", {}).data)
+
+
+@pytest.mark.parametrize("goal", [(-1.0, 1.8, 0.0), (0.5, 0.5, 0.0)])
+def test_from_the_dock_goals_that_turn_first_are_reached(
+    sim: tuple[SimBackend, Robot, NavWatch], goal: tuple[float, float, float]
+) -> None:
+    """Docked (its back against the dock: no turn on the spot fits there), a goal behind
+    or beside the dock, whose path turns first: the base drives straight out ahead until
+    a whole turn fits, then on to the goal (it failed "blocked ... after 2 rounds of
+    stop, back up and replan", issue 24)."""
+    b, robot, _ = sim
+    res = robot.action("/auto_charing", {"force": False}, timeout=120)
+    assert res.status == 4 and res.result.result, res.result.message
+    assert b.charging.state(b.now()).charging
+    handle = robot.base.navigate_to(*goal)
+    s = handle.result(timeout=600)
+    assert s.state == "reached", s
+    x, y, yaw = truth(b)
+    assert math.dist((x, y), goal[:2]) <= 0.06 and abs(wrap(yaw - goal[2])) <= 0.1

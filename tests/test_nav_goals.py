@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import math
 import os
+import re
 import signal
 import time
 from collections.abc import Iterator
@@ -507,3 +508,25 @@ def test_a_stalled_control_tick_stops_the_base(nav: Nav) -> None:
     assert speed_at(w, t0 + 0.8) < 0.03
     assert len(navigator.holds) > holds and navigator.holds[-1] - t0 < HOLD_S + 0.05
     assert handle.result(timeout=300).state == "reached"
+
+
+@pytest.mark.parametrize("goal", [(0.5, 2.3, 0.0), (2.3, -1.0, 0.0)])
+def test_a_goal_facing_a_wall_close_ahead_is_reached_within_the_tolerances(
+    nav: Nav, goal: tuple[float, float, float]
+) -> None:
+    """Goals 0.65 m from a wall, facing along it or towards it, where the outline fits
+    but its turn on the spot towards the goal's heading does not fit at the goal: the
+    plan's last stretch runs along the goal's heading from where the turn fits, or the
+    base turns where it fits inside the 4 cm circle; reached by the robot's estimate
+    within 4 cm and 0.1 rad (the stack's own tolerances: 0.04 m, 0.04 rad), by the
+    ground truth within 6 cm (localization's own 1-2 cm on top). (They ended "no
+    progress" 0.23-0.27 m short and 22-75 deg off, issue 24.)"""
+    b, w = nav.b, nav.w
+    handle = nav.robot.base.navigate_to(*goal)
+    s = handle.result(timeout=600)
+    found = re.search(r"by localization ([\d.]+) cm and ([\d.]+) deg", s.reason)
+    assert found, s.reason
+    assert float(found[1]) <= 4.0 and math.radians(float(found[2])) <= 0.1, s.reason
+    sim_wait(b, 0.5)
+    x, y, yaw = w.pose()
+    assert math.dist((x, y), goal[:2]) <= 0.06 and abs(wrap(yaw - goal[2])) <= 0.1

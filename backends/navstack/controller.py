@@ -93,12 +93,15 @@ class Controller:
         self._final_turn = False
         self._corners: list[int] = []
         self._align = False
+        #: whether the turn to the goal's heading fits at the goal (None: not asked yet)
+        self._goal_turn_fits: bool | None = None
 
     def set_path(self, path: F64, goal_yaw: float) -> None:
         self.path = np.asarray(path, np.float64)
         self.goal_yaw = goal_yaw
         self._near = 0
         self._align = True
+        self._goal_turn_fits = None
         d = np.diff(self.path, axis=0)
         if len(d) > 1:
             h = np.arctan2(d[:, 1], d[:, 0])
@@ -125,8 +128,20 @@ class Controller:
         x, y, yaw = pose
         goal = self.path[-1]
         dist_goal = math.hypot(goal[0] - x, goal[1] - y)
-        if self._final_turn or dist_goal < pr.xy_goal_tolerance:
-            self._final_turn = True
+        # the goal's position: within half the tolerance, or within it once level with
+        # the goal (the first point inside the circle is 3.5 cm off, which left no room
+        # for localization's own centimetre or two by the ground truth); or at once
+        # inside the circle where the turn to the goal's heading fits here and not at
+        # the goal itself (a wall close ahead)
+        if not self._final_turn and dist_goal < pr.xy_goal_tolerance:
+            if self._goal_turn_fits is None:
+                self._goal_turn_fits = self._turn_fits((goal[0], goal[1], yaw), cm)
+            self._final_turn = (
+                dist_goal < 0.5 * pr.xy_goal_tolerance
+                or self._along(len(self.path) - 1, x, y) < 0.005
+                or (not self._goal_turn_fits and self._turn_fits(pose, cm))
+            )
+        if self._final_turn:
             err = wrap(self.goal_yaw - yaw)
             if abs(err) < pr.yaw_goal_tolerance:
                 self.cmd = self._ramp(0.0, 0.0, dt)
@@ -224,6 +239,15 @@ class Controller:
             return self.cmd, "blocked"
         self.cmd = cmd
         return cmd, "driving"
+
+    def _turn_fits(self, pose: Pose2, cm: Costmap) -> bool:
+        """Whether the outline's sweep (no margin) from ``pose`` to the goal's heading,
+        on the spot, is clear."""
+        dh = wrap(self.goal_yaw - pose[2])
+        n = max(2, math.ceil(abs(dh) / 0.05) + 1)
+        th = pose[2] + dh * np.linspace(0.0, 1.0, n)
+        poses = np.stack([np.full(n, pose[0]), np.full(n, pose[1]), th], 1)
+        return bool(cm.footprint_clear(poses, padding=0.0).all())
 
     def _direction(self, i: int) -> F64:
         """The unit direction of the path at its point ``i`` (of the step into it)."""

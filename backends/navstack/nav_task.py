@@ -35,6 +35,8 @@ class TaskParams:
     progress_timeout: float = 15.0
     #: replan this long after a plan at most while the arc stays blocked (s)
     blocked_patience: float = 1.0
+    #: how far the base may drive straight out to where it can turn (m)
+    leave_max: float = 1.0
 
 
 @dataclass
@@ -71,10 +73,11 @@ class NavTask:
         # (t, distance remaining, x, y) at the last progress
         self._progress = (0.0, math.inf, 0.0, 0.0)
         self.reason = ""
+        self._pose: Pose2 | None = None  # at the newest tick
 
     def plan(self, pose: Pose2, t: float = 0.0) -> F64:
         """The first plan (raises :class:`PlanError`); the task then drives."""
-        self._set_path(self.planner.plan(self.cm, pose[:2], self.goal[:2], pose[2]))
+        self._set_path(self._plan_from(pose))
         self.state = "driving"
         self._progress = (t, self.ctl.remaining(pose), pose[0], pose[1])
         return self.path
@@ -98,16 +101,56 @@ class NavTask:
 
     def _replan(self, pose: Pose2) -> F64 | None:
         try:
-            path = self.planner.plan(self.cm, pose[:2], self.goal[:2], pose[2])
+            path = self._plan_from(pose)
         except PlanError as e:
             self.reason = str(e)
             return None
         self._set_path(path)
         return path
 
+    def _plan_from(self, pose: Pose2) -> F64:
+        """The plan from ``pose``; where the path's first turn on the spot does not fit
+        there (the base on its dock, its back to the dock), it first drives straight
+        out ahead, as Nav2's drive-on-heading behaviour, to the nearest point (5 cm
+        steps, ``leave_max`` m at most) where a whole turn fits, and plans from there."""
+        pl, goal = self.planner, self.goal
+        path = pl.plan(self.cm, pose[:2], goal[:2], pose[2], goal[2])
+        if len(path) < 2 or self._turn_fits(pose, math.atan2(*(path[1] - path[0])[::-1])):
+            return path
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        for d in np.arange(0.05, self.params.leave_max + 1e-9, 0.05):
+            k = max(2, math.ceil(d / (0.5 * self.cm.resolution)) + 1)
+            along = np.linspace(0.0, d, k)
+            poses = np.stack([pose[0] + along * c, pose[1] + along * s, np.full(k, pose[2])], 1)
+            # (not where it stands: on the dock the outline touches it)
+            if not self.cm.footprint_clear(poses[1:], self.ctl.params.footprint_padding).all():
+                break  # the way ahead is blocked: farther is no better
+            out = (float(poses[-1, 0]), float(poses[-1, 1]), pose[2])
+            if not self._turn_fits(out, pose[2] + math.pi, both=True):
+                continue
+            try:
+                rest = pl.plan(self.cm, out[:2], goal[:2], pose[2], goal[2])
+            except PlanError:
+                continue
+            lead = pl.densify(np.array([pose[:2], out[:2]], np.float64))
+            return np.vstack([lead[:-1], rest])
+        return path
+
+    def _turn_fits(self, pose: Pose2, heading: float, both: bool = False) -> bool:
+        """Whether the outline's sweep on the spot from ``pose`` to ``heading`` is clear
+        (with ``both``, the whole turn either way: any heading)."""
+        dh = wrap(heading - pose[2])
+        if both:
+            th = pose[2] + np.linspace(-math.pi, math.pi, 73)
+        else:
+            th = pose[2] + dh * np.linspace(0.0, 1.0, max(2, math.ceil(abs(dh) / 0.05) + 1))
+        poses = np.stack([np.full(len(th), pose[0]), np.full(len(th), pose[1]), th], 1)
+        return bool(self.cm.footprint_clear(poses, 0.0).all())
+
     def tick(self, t: float, pose: Pose2, dt: float, costmap_changed: bool) -> Tick:
         if self.state in ("reached", "failed"):
             return Tick((0.0, 0.0), self.state, 0.0, self.reason)
+        self._pose = pose
         new_path: F64 | None = None
         remaining = self.ctl.remaining(pose)
         t_p, left, px, py = self._progress
@@ -175,5 +218,10 @@ class NavTask:
 
     def _fail(self, reason: str) -> Tick:
         self.state = "failed"
+        pose = self._pose
+        if pose is not None:  # how far from the goal it gave up (by localization)
+            off = math.hypot(pose[0] - self.goal[0], pose[1] - self.goal[1])
+            turn = abs(math.degrees(wrap(pose[2] - self.goal[2])))
+            reason += f"; stopped {off * 100:.1f} cm and {turn:.1f} deg from the goal"
         self.reason = reason
         return Tick((0.0, 0.0), "failed", 0.0, reason)

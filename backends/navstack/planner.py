@@ -60,6 +60,13 @@ class PlannerParams:
     turn_step: float = 0.05
     #: what a turn on the spot of 45 degrees costs on the heading lattice (m of path)
     turn_cost: float = 0.1
+    #: where the goal's turn does not fit: how far behind the goal (m, along its
+    #: heading) the last stretch may begin, the nearest tried first
+    approach_dists: tuple[float, ...] = (0.25, 0.4, 0.6, 0.8)
+    #: the headings the last stretch may arrive with: the goal's +- multiples of this
+    #: (rad), and how many extra plans the search may cost at most
+    approach_heading_step: float = 0.15
+    approach_plans: int = 6
 
     def __post_init__(self) -> None:
         if not self.cost_weight >= 0:
@@ -85,9 +92,61 @@ class GlobalPlanner:
         start: tuple[float, float],
         goal: tuple[float, float],
         start_yaw: float | None = None,
+        goal_yaw: float | None = None,
     ) -> F64:
         """The path (N, 2) in ``map`` from ``start`` to ``goal``, both included;
-        ``start_yaw``, the robot's heading, makes the first turn checked too."""
+        ``start_yaw``, the robot's heading, makes the first turn checked too.
+
+        With ``goal_yaw``, where the outline cannot turn at the goal from the heading the
+        path arrives with to ``goal_yaw`` (a goal facing a wall close ahead: the turn's
+        sweep hits it), the path's last stretch is straight, at the heading nearest the
+        plain path's whose turn to ``goal_yaw`` fits at the goal (``goal_yaw`` itself
+        where that is all that fits): it goes to a point 0.25-0.8 m behind the goal on
+        that heading, the nearest whose turn fits, and from there straight on, so the
+        base turns before the last stretch, where there is room (issue 24). When none
+        fits the plain path stands, and the goal fails saying how far from it the base
+        stopped."""
+        path = self._plan(cm, start, goal, start_yaw)
+        if goal_yaw is None or len(path) < 2:
+            return path
+        natural = _heading(path[-2], path[-1])
+        g = np.asarray(goal, np.float64)
+        if self._turn_clear(cm, g, natural, goal_yaw):
+            return path
+        # the headings the last stretch may arrive with, nearest the plain path's first,
+        # each whose turn to the goal's heading fits at the goal
+        step = self.params.approach_heading_step
+        cands = [wrap(goal_yaw + k * step) for k in range(-10, 11)]
+        cands.sort(key=lambda h: abs(wrap(h - natural)))
+        plans = 0
+        for h in cands:
+            if not self._turn_clear(cm, g, h, goal_yaw):
+                continue
+            u = np.array([math.cos(h), math.sin(h)])
+            for back in self.params.approach_dists:
+                pre = g - back * u
+                if not self._segment_clear(cm, pre, g, h):
+                    break  # a longer stretch crosses the same obstacle
+                if plans >= self.params.approach_plans:
+                    return path
+                plans += 1
+                try:
+                    head = self._plan(cm, start, (float(pre[0]), float(pre[1])), start_yaw)
+                except PlanError:
+                    continue
+                arrive = _heading(head[-2], head[-1]) if len(head) > 1 else start_yaw
+                if arrive is None or self._turn_clear(cm, pre, arrive, h):
+                    self.last_search += " + approach"
+                    return np.vstack([head, self.densify(np.stack([pre, g]))[1:]])
+        return path
+
+    def _plan(
+        self,
+        cm: Costmap,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        start_yaw: float | None = None,
+    ) -> F64:
         g = cm.cell(*goal)
         if g is None:
             raise PlanError(f"the goal {_where(*goal)} is outside the map")
@@ -255,14 +314,17 @@ class GlobalPlanner:
             i = best
         return pts[out], fits
 
-    def _turn_clear(self, cm: Costmap, p: F64, h0: float, h1: float) -> bool:
+    def _turn_clear(
+        self, cm: Costmap, p: F64, h0: float, h1: float, padding: float | None = None
+    ) -> bool:
         dh = wrap(h1 - h0)
         n = math.ceil(abs(dh) / self.params.turn_step)
         if n == 0:
             return True
         th = h0 + dh * np.linspace(0.0, 1.0, n + 1)
         poses = np.stack([np.full(n + 1, p[0]), np.full(n + 1, p[1]), th], 1)
-        return bool(cm.footprint_clear(poses, self.params.padding).all())
+        pad = self.params.padding if padding is None else padding
+        return bool(cm.footprint_clear(poses, pad).all())
 
     def _segment_clear(self, cm: Costmap, a: F64, b: F64, h: float) -> bool:
         n = max(2, math.ceil(float(np.hypot(*(b - a))) / (0.5 * cm.resolution)) + 1)
