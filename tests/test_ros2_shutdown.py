@@ -43,8 +43,28 @@ SPEED_RATIO = 0.1
 HOME_ARMS = [HOME[f"{side}_J{k}"] for side in ("LEFT", "RIGHT") for k in range(1, 8)]
 
 
+#: A ROS domain of this module's alone (the others' are 1-200): a ROS client here must
+#: see only the bridge the test signals. In two full runs in a row the signalled goal
+#: ended SUCCEEDED, as if its result came from another server of
+#: /control/move_robot_sim on the domain the plain ROS modules share; alone it passed.
+DOMAIN = 201 + os.getpid() % 30
+
+
+@pytest.fixture(scope="module", autouse=True)
+def own_domain() -> Iterator[None]:
+    old = os.environ.get("ROS_DOMAIN_ID")
+    os.environ["ROS_DOMAIN_ID"] = str(DOMAIN)  # read by rclpy.init and the bridge's env
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("ROS_DOMAIN_ID")
+        else:
+            os.environ["ROS_DOMAIN_ID"] = old
+
+
 @pytest.fixture(scope="module")
-def ros() -> Iterator[Node]:
+def ros(own_domain: None) -> Iterator[Node]:
     with ros_node("robot_gateway_shutdown") as node:
         yield node
 
