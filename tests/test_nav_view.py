@@ -197,7 +197,13 @@ def test_a_foxglove_client_sees_the_map_and_the_path(
             ["node", str(SCRIPT), f"ws://127.0.0.1:{view.port}", "1", *topics],
             stdout=subprocess.PIPE,
             text=True,
-            env={**os.environ, "NODE_PATH": str(node_modules)},
+            # the path comes once the goal is planned, after the view has subscribed:
+            # in two full runs (load 5 and 17) it was not there 20 s after the start
+            env={
+                **os.environ,
+                "NODE_PATH": str(node_modules),
+                "FOXGLOVE_CLIENT_TIMEOUT_S": "100",
+            },
         )
         try:
             assert client.stdout is not None

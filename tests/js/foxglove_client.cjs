@@ -13,7 +13,10 @@ const byId = new Map(); // subscription id -> channel
 const got = new Map(topics.map((t) => [t, 0]));
 const decoder = new TextDecoder();
 const out = (obj) => process.stdout.write(JSON.stringify(obj) + "\n");
-const timer = setTimeout(() => { out({ timeout: true }); process.exit(2); }, 20000);
+// FOXGLOVE_CLIENT_TIMEOUT_S: how long to wait for them all (a caller that first makes
+// the robot do something, as a navigation goal, gives it longer than the 20 s default)
+const limitS = Number(process.env.FOXGLOVE_CLIENT_TIMEOUT_S || 20);
+const timer = setTimeout(() => { out({ timeout: true }); process.exit(2); }, limitS * 1000);
 
 client.on("error", (e) => { out({ error: String(e) }); process.exit(3); });
 client.on("advertise", (channels) => {
