@@ -232,3 +232,25 @@ def test_a_foxglove_client_sees_the_map_and_the_path(
     assert msgs["/foxglove/map"]["bytes"] >= 4 * w * h  # one RGBA cell per map cell
     assert msgs["/foxglove/path"]["bytes"] > 0
     assert msgs["/_gateway/navigation"]["source"] == "nav2_pose"
+
+
+def test_a_client_that_subscribes_during_a_goal_gets_its_path(sim: Sim) -> None:
+    """The path is published when planned and again each second of the robot's time
+    while the goal runs: a view opened mid-goal draws it (as Nav2's ``/plan`` is
+    published at each replanning)."""
+    robot = sim.robot
+    x, y, _ = truth(robot)
+    gx = x + 1.5 * (1 if x < 0.5 else -1)
+    nav = robot.base.navigate_to(gx, y, 0.0)
+    try:
+        robot.next("_gateway/navigation", timeout=60, where=lambda m: m.state == "driving")
+        t0 = robot.next("/clock", timeout=30).clock
+        path = robot.next("_gateway/navigation/path", timeout=60)
+        t1 = robot.next("/clock", timeout=30).clock
+        status = robot.next("_gateway/navigation", timeout=30)
+    finally:
+        nav.cancel()
+    assert status.state in ("driving", "recovering"), status  # it came while the goal ran
+    assert (t1.sec + 1e-9 * t1.nanosec) - (t0.sec + 1e-9 * t0.nanosec) < 2.5
+    end = path.poses[-1].pose.position
+    assert path.header.frame_id == "map" and math.hypot(end.x - gx, end.y - y) < 0.1

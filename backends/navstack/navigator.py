@@ -58,6 +58,12 @@ BASE_COMMANDS: Final = ("/control/cmd_vel", "/control/omni_chassis")
 #: past the heading or the corner the twist was meant for (docs/navigation.md, "Under
 #: load"); three control periods
 HOLD_S: Final = 0.12
+#: the robot's seconds between publications of the running goal's path: it is sent when
+#: (re)planned and again at this period while the goal runs, as Nav2's planner server
+#: publishes ``/plan`` at each replanning: a view opened during a goal draws it, and one
+#: publication dropped on a congested link (the state class drops, docs/wire.md) is
+#: not the last word
+PATH_PERIOD_S: Final = 1.0
 #: on_done(goal_id, state, reason): state "reached", "failed" or "canceled"
 OnDone = Callable[[int, str, str], None]
 
@@ -117,6 +123,9 @@ class Navigator(Provider):
         self.holds: deque[float] = deque(maxlen=1000)
         self._hold_wake = threading.Condition()
         self._holder: threading.Thread | None = None
+        #: the running goal's newest path and the robot's time it was last published
+        self._path: tuple[int, Path] | None = None
+        self._path_t = -math.inf
         stack.extra_nodes[NODE] = (self._start_node, self._stop_node)
         stack.on_nav = self._on_nav
 
@@ -255,7 +264,7 @@ class Navigator(Provider):
                 self._end(gid, "failed", str(e).removeprefix("PlanError: "))
                 return
         if status.running(gid):  # not replaced while it was planned
-            self._publish_path([(float(x), float(y)) for x, y in path])
+            self._publish_path(gid, [(float(x), float(y)) for x, y in path])
             status.update(gid, "driving")
 
     def _plan_pending(self) -> None:
@@ -319,6 +328,7 @@ class Navigator(Provider):
                 return
             self._active = None
             self._cmd_t = None
+            self._path = None
         self._drive(0.0, 0.0)
         if self.status is not None and (a.finish or state != "reached"):
             self.status.finish(gid, state, reason)
@@ -349,8 +359,12 @@ class Navigator(Provider):
             self._cmd_t, self._held = now, False
             self._drive(vx, wz)
             self.status.update(gid, state, dist, reason)
+            p = self._path
+            if p is not None and p[0] == gid and now - self._path_t >= PATH_PERIOD_S:
+                self._path_t = now
+                self.hub.publish(PATH, p[1])
         elif kind == "nav_path":
-            self._publish_path(m[2])
+            self._publish_path(gid, m[2])
 
     def _on_odom(self, msg: Any) -> None:  # on the loop's thread: keep it short
         t_cmd = self._cmd_t
@@ -393,7 +407,7 @@ class Navigator(Provider):
             if a is not None:
                 self._end(a.goal_id, "failed", refusal(e))
 
-    def _publish_path(self, pts: Sequence[Sequence[float]]) -> None:
+    def _publish_path(self, gid: int, pts: Sequence[Sequence[float]]) -> None:
         stamp = self.hub.now()
         poses = []
         for i, (x, y) in enumerate(pts):
@@ -401,7 +415,9 @@ class Navigator(Provider):
             k = max(j - 1, 0)
             yaw = float(math.atan2(pts[j][1] - pts[k][1], pts[j][0] - pts[k][0]))
             poses.append(pose_stamped((float(x), float(y), yaw), stamp))
-        self.hub.publish(PATH, Path(header=Header(stamp=stamp, frame_id="map"), poses=poses))
+        msg = Path(header=Header(stamp=stamp, frame_id="map"), poses=poses)
+        self._path, self._path_t = (gid, msg), stamp.sec + 1e-9 * stamp.nanosec
+        self.hub.publish(PATH, msg)
 
     def _client_drives(self, name: str) -> Callable[[Any], None]:
         def tap(msg: Any) -> None:
