@@ -31,6 +31,10 @@ from schemas.protocol import SimReply
 
 from .sim_helpers import NavWatch, sim_gateway, sim_until, sim_wait
 
+#: goals driven in the robot's time on an unpaced simulator: 30-80 s of wall time on two
+#: quiet cores, 2-3 times that beside two CPU hogs (the suite's loaded runs)
+pytestmark = pytest.mark.timeout(600)
+
 DOCK_FACE_X = DOCK[0] + DOCK_HALF[0]
 HALF_LENGTH = 0.3  # the base's front and back faces from its centre
 

@@ -36,6 +36,10 @@ from schemas.protocol import SimReply
 from .conftest import free_port, locator
 from .sim_helpers import NavWatch, sim_until, sim_wait
 
+#: goals driven in the robot's time on an unpaced simulator: 30-80 s of wall time on two
+#: quiet cores, 2-3 times that beside two CPU hogs (the suite's loaded runs)
+pytestmark = pytest.mark.timeout(600)
+
 DOOR_GOAL = (3.8, -0.25, 0.0)
 #: where box_0 (0.4 m x 0.4 m) appears: on the straight way from the start to the doorway
 BOX = (1.6, 0.0)

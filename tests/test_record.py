@@ -470,6 +470,7 @@ def test_record_a_simulation_in_simulated_time(tmp_path: Path) -> None:
                 )
                 assert res.status == 4
                 assert proc.wait(timeout=60) == 0, proc.stderr.read()
+                err = proc.stderr.read()
         finally:  # a failed check must not leave the recorder running
             if proc.poll() is None:
                 proc.kill()
@@ -491,7 +492,13 @@ def test_record_a_simulation_in_simulated_time(tmp_path: Path) -> None:
     # --duration is simulated seconds: 2 s of 200 Hz stamps span 1.995 s at least (and a
     # stop takes a cycle)
     assert 1.99e9 <= span < 3.0e9, span
-    assert 0.8 * 200 * 2 <= len(joints) <= 200 * 2.5
+    assert len(joints) <= 200 * 2.5
+    if len(joints) < 0.8 * 200 * 2:
+        # a loaded machine drops state-class samples on the way (docs/wire.md): then the
+        # recorder says how many of which topic are missing, and the count is the file's
+        said = re.search(r"rgw record: /feedback/joint\S*: ([\d,]+) of ([\d,]+) at 200 Hz", err)
+        assert said is not None, err
+        assert int(said[1].replace(",", "")) == len(joints) >= 0.4 * 200 * 2, err
     clocks = [c["clock"]["sec"] * 10**9 + c["clock"]["nanosec"] for _, c in by["/clock"]]
     assert all(b > a for a, b in itertools.pairwise(clocks))
     fb = by["/control/move_robot_sim/_action/feedback"]

@@ -52,6 +52,9 @@ LINE_REACHED: Final = 0.003
 #: machine's stall rather than the robot's (a stream's watchdog is 0.2 s in the sim)
 STREAM_FRAMES: Final = 25
 STALL_S: Final = 0.1
+#: streams tried at most while each one ends by this client's own stalls (a loaded
+#: machine, a simulator faster than real time): the check is of the robot, not the client
+STREAM_TRIES: Final = 4
 #: the start-up values set_property's round trips return to (the document has no getter)
 SPEED_RATIO_START: Final = "1.0"
 #: the speed ratio of the StopMove and cancel checks' moves
@@ -417,13 +420,19 @@ def stream(ctx: Context) -> str:
     target = start.copy()
     target[0] = step_inward(ctx, start[0], MOTION_GROUPS[group][0], 0.03)
     rid, ev, gap = _stream_once(ctx, start, target)
-    retried = ""
-    if ev is not None and gap > STALL_S:
+    gaps: list[float] = []
+    while ev is not None and gap > STALL_S and len(gaps) < STREAM_TRIES - 1:
         # this machine stalled between two frames for longer than the watchdog: not the
-        # robot's doing; once more from the start
-        retried = f"; retried once (frames {gap:.3f} s of robot time apart the first time)"
+        # robot's doing (the watchdog did its job); again from the start
+        gaps.append(gap)
         _succeeded(ctx, _move(ctx, "MoveJoint", group, start.tolist()), "back to the start")
         rid, ev, gap = _stream_once(ctx, start, target)
+    retried = (
+        f"; retried {len(gaps)} time(s) after this client stalled (frames "
+        f"{', '.join(f'{g:.3f}' for g in gaps)} s of robot time apart)"
+        if gaps
+        else ""
+    )
     if ev is not None:
         _succeeded(ctx, _move(ctx, "MoveJoint", group, start.tolist()), "back to the start")
         raise CheckFailed(
