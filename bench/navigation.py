@@ -148,20 +148,23 @@ def planner(repeats: int) -> None:
 
 
 #: ``--only goals``: 20 goals across the room, each from where the last one ended: the
-#: doorway both ways, beside the table (its top overhangs at 0.71-0.75 m), facing walls
-#: 0.65 m away, in the other room; then it docks, and the next goal starts docked
+#: doorway both ways, beside the table (its top overhangs at 0.71-0.75 m; the reference
+#: map has its footprint, so the goals face its edges from where the outline fits: the
+#: former (1.8, 0.95) and (1.0, 1.6) are refused at once now, too close for the base),
+#: facing walls 0.65 m away, in the other room; then it docks, and the next goal starts
+#: docked
 GOALS: tuple[tuple[str, float, float, float], ...] = (
     ("through the doorway", 3.8, -0.25, 0.0),
     ("the other room", 4.0, 1.5, 90.0),
     ("back through the doorway", 0.0, 0.0, 180.0),
-    ("beside the table", 1.8, 0.95, 90.0),
+    ("beside the table, facing its edge (y 1)", 1.8, 0.35, 90.0),
     ("facing the wall (y 3)", 0.5, 2.3, 0.0),
     ("far corner", -2.0, 2.2, 180.0),
     ("beside the dock", -2.2, -2.0, -90.0),
     ("facing the doorway's wall", 2.3, -1.0, 0.0),
     ("through the doorway again", 4.0, -1.0, -90.0),
     ("back, to the middle", 0.5, 0.5, 0.0),
-    ("near the table's leg", 1.0, 1.6, 0.0),
+    ("beside the table, facing its edge (x 1.4)", 0.75, 1.6, 0.0),
     ("facing the left wall", -2.35, 0.0, 180.0),
     ("facing the bottom wall", 1.0, -2.35, -90.0),
     ("the other room's corner", 4.35, 2.35, 90.0),
