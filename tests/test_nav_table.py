@@ -29,6 +29,10 @@ from gateway.server import Gateway
 from .conftest import free_port, locator
 from .sim_helpers import NavWatch, sim_until, sim_wait
 
+#: goals driven in the robot's time on an unpaced simulator (as test_nav_goals): the
+#: gateway's start and a goal take minutes of wall time beside CPU hogs
+pytestmark = pytest.mark.timeout(600)
+
 #: the robot's geoms are in group 1 (backends/sim/world.py)
 ROBOT_GROUP = 1
 
