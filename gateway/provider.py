@@ -58,6 +58,13 @@ class Hub(Protocol):
         """Whether any Zenoh subscriber matches topic ``name`` now (a backend that
         relays an expensive stream, a camera, asks for it only while someone watches)."""
 
+    def wanted(self, name: str) -> bool:
+        """Whether anything reads topic ``name`` now: a Zenoh subscriber (:meth:`watched`)
+        or a reader in the gateway's own process (a :meth:`tap`, the frame tree's
+        feedback). A backend that takes a topic from elsewhere only while it is needed
+        (the ROS 2 backend's subscriptions) asks this, so the gateway's own readers keep
+        being fed with no client there."""
+
     def tap(self, name: str, fn: Callable[[msgspec.Struct], None]) -> None:
         """Call ``fn(msg)`` with each message published on topic ``name``, in the
         publisher's thread (keep it short: queue the message and return); on a command

@@ -46,6 +46,7 @@ from schemas.protocol import SimReply
 from . import children
 from .provider import Backend, Provider, Unavailable
 from .supervisor import NodeHost, Supervisor
+from .tf import READS as TF_READS
 from .tf import TF, TF_STATIC, TfPublisher
 from .transport import ActionServer, Format, GoalRejected, Node, PayloadError, ServiceError
 from .transport.config import DEFAULT_ENDPOINT, Mode
@@ -156,6 +157,13 @@ class Gateway:
     def watched(self, name: str) -> bool:
         pub = self._publishers.get(name)
         return pub is not None and pub.matching
+
+    def wanted(self, name: str) -> bool:
+        # the readers here are every tap (the overview's, a provider's) and the frame
+        # tree's inputs: both see a message only once the backend has it
+        if name in self._taps or (self._tf is not None and name in TF_READS):
+            return True
+        return self.watched(name)
 
     def tap(self, name: str, fn: Callable[[msgspec.Struct], None]) -> None:
         self._taps.setdefault(name, []).append(fn)

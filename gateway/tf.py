@@ -51,7 +51,7 @@ TF: Final = "/tf"
 EXTRA_TTL_S: Final = 0.5  # a provider's transform not renewed for this long is dropped
 TF_STATIC: Final = "/tf_static"
 #: topics the frame tree reads (plain names)
-WATCHED: Final = frozenset(
+READS: Final = frozenset(
     {"/feedback/joint", "/feedback/odom"}
     | {f"/feedback/{k}/{s}" for k in ("hand", "gripper") for s in ("left", "right")}
 )
@@ -107,7 +107,7 @@ class TfPublisher:
 
     def observe(self, name: str, msg: Any) -> None:
         """Called with every message the gateway publishes: keep the ones it needs."""
-        if name in WATCHED:
+        if name in READS:
             self._latest[name] = msg
 
     def add(self, msg: Any) -> None:

@@ -8,6 +8,7 @@ Zenoh says, with real processes, real DDS and real Zenoh throughout.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
@@ -215,6 +216,82 @@ def test_a_goal_runs_with_feedback_and_result(standin: StandIn) -> None:
         assert res.status == S.STATUS_SUCCEEDED, res
         assert res.result.success is True
         del target
+
+
+#: The front gateway's node on the robot's graph (``rgw serve --backend ros2``'s default).
+FRONT_NODE = "/robot_gateway_backend"
+IMU = "/imu/chassis/refined"
+
+
+@contextlib.contextmanager
+def graph_view(domain: int) -> Iterator[Any]:
+    """A node of the test's own on the robot's graph, to ask who subscribes what (the
+    graph's cache needs no spinning)."""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node("subscription_watcher", context=ctx)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def readers(node: Any, topic: str) -> set[str]:
+    """The nodes subscribing ``topic`` on the robot's graph (what ``ros2 topic info -v``
+    lists): the robot's publisher sends to each."""
+    return {
+        f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+        for i in node.get_subscriptions_info_by_topic(topic)
+    }
+
+
+def test_a_robot_topic_is_taken_from_ros_only_while_something_reads_it(
+    standin: StandIn, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With no client reading the IMU, the front gateway does not subscribe it on ROS (the
+    robot's publisher sends it to no one), yet info says it is available (the graph
+    says so, not its messages), and the gateway's own readers are fed: info's system
+    mode and robot status, from the supervisor's status and the robot server's state.
+    A client's subscription brings the messages; once it is gone, the ROS subscription
+    goes too."""
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    with graph_view(standin.domain) as node, connect(standin.sim.locator) as sim:
+        own_topics = ("/supervisor/system_status", "/feedback/robot_server_state")
+
+        def discovered() -> bool:  # this node's view of the graph, before asking it
+            return bool(node.get_publishers_info_by_topic(IMU)) and all(
+                FRONT_NODE in readers(node, t) for t in own_topics
+            )
+
+        assert wait_until(discovered, timeout=60, interval=0.2)
+        # an earlier test's readers linger a few seconds (LINGER_S)
+        assert wait_until(lambda: readers(node, IMU) == set(), timeout=60, interval=0.2), readers(
+            node, IMU
+        )
+        with connect(standin.front_locator) as front:
+            assert wait_until(lambda: availability(front)[IMU], timeout=30)
+
+            def overview(robot: Robot) -> tuple[str, str]:
+                info = robot.node.query(gateway_key("info", ""), S.GatewayInfo, timeout=5)
+                return info.system_mode, info.robot_status
+
+            assert wait_until(lambda: overview(front) == overview(sim) != ("", ""), timeout=30)
+            assert readers(node, IMU) == set()  # info asked, nothing subscribed for it
+
+            with front.subscribe(IMU, keep=10) as imu:
+                first = imu.wait(timeout=30)
+                assert first.header.frame_id == sim.next(IMU, timeout=10).header.frame_id
+                assert wait_until(lambda: imu.count >= 5, timeout=30)
+                assert FRONT_NODE in readers(node, IMU)
+        assert wait_until(lambda: readers(node, IMU) == set(), timeout=60, interval=0.2), readers(
+            node, IMU
+        )
+        # the gateway's own readers kept their subscriptions all along
+        assert all(FRONT_NODE in readers(node, t) for t in own_topics)
 
 
 def test_a_bridge_facing_the_front_gateway_on_its_own_graph_refuses_to_start(

@@ -5,7 +5,8 @@ endpoint of the catalog is relayed under its ROS name (plain, or the sim twins w
 ``ros_names="sim"`` where the upstream graph is the vendor's simulator), with the types
 of the interface packages (``rgw ros2-interfaces install``):
 
-* topics the robot publishes onto Zenoh, commands onto ROS (:mod:`.topics`);
+* topics the robot publishes onto Zenoh, each subscribed on ROS only while something
+  reads it (a Zenoh client, or the gateway's own taps), commands onto ROS (:mod:`.topics`);
 * services (:mod:`.services`) and actions (:mod:`.actions`) forwarded;
 * ``/tf`` and ``/tf_static`` as the robot publishes them, and its URDF
   (``/robot_description``) on ``_gateway/robot_description``.
@@ -41,7 +42,7 @@ from .actions import RobotAction
 from .graph import Graph
 from .navigation import BASE_GOALS, TOPIC, BaseGoals
 from .services import RobotService
-from .topics import CommandTopic, RobotTopic
+from .topics import LINGER_S, CommandTopic, OnDemand, RobotTopic
 
 log = logging.getLogger("robot_gateway.ros2_backend")
 
@@ -137,7 +138,9 @@ class Ros2Backend(Backend):
 
     def _relay_tf(self, hub: Hub) -> None:
         """``/tf`` and ``/tf_static`` as the robot publishes them (robot_state_publisher's
-        QoS: /tf reliable depth 100, /tf_static latched)."""
+        QoS: /tf reliable depth 100, /tf_static latched). ``/tf`` while it is wanted, as
+        the robot's topics; ``/tf_static`` always (a latched message or two, repeated
+        here once a second for the Zenoh clients that come later)."""
         try:
             cls = ros_class("tf2_msgs/msg/TFMessage")
         except InterfaceMissing as err:
@@ -155,9 +158,15 @@ class Ros2Backend(Backend):
                 except Exception as err:
                     log.debug("%s: not relayed: %s", topic, err)
 
-            self._keep.append(
-                self.graph.node.create_subscription(cls, self.graph.ros_name(topic), on_tf, qos)
-            )
+            def subscribe(topic: str = topic, on_tf: Any = on_tf, qos: Any = qos) -> Any:
+                return self.graph.node.create_subscription(
+                    cls, self.graph.ros_name(topic), on_tf, qos
+                )
+
+            if topic == "/tf":
+                self._keep.append(OnDemand(self.graph, hub, topic, subscribe, LINGER_S))
+            else:
+                self._keep.append(subscribe())
 
     def _follow_description(self) -> None:
         """The robot's ``/robot_description`` (std_msgs/String, latched, as

@@ -51,7 +51,7 @@ def _executor(context: Context, threads: int) -> Executor:
     """rclpy's EventsExecutor (C++, events from the middleware) where this rclpy has it,
     else a MultiThreadedExecutor of ``threads``.
 
-    The front gateway subscribes to every topic of the robot and is a client of every
+    The front gateway subscribes to the robot's topics it relays and is a client of every
     service and action (about 150 entities): the MultiThreadedExecutor rebuilds its wait
     set from all of them in Python for each callback it runs, and fell behind the
     stand-in's 800 messages a second (joint feedback 530 ms late and a third of it lost
