@@ -15,7 +15,11 @@ message by message, with no clock shared across processes needed:
   and how many of the stand-in's messages came through;
 * ``/camera/left_eye`` (640x480 rgb8 at 15 Hz): the rate through the hop and its added
   latency;
-* a service round trip, ``/map_manager/get_map_name``, direct and through the hop.
+* a service round trip, ``/map_manager/get_map_name``, direct and through the hop;
+* the first message of a topic nobody read (the IMU, both lidars, odometry, the chassis
+  pose, one after the other): seconds from a client's subscription to its first
+  message, direct and through the hop (the front gateway takes a topic from ROS only
+  while something reads it, so the hop's includes a new DDS match).
 
 ``--split`` also puts an rclpy node in this process, on the stand-in's ROS domain, to
 say where the hop's time goes: a subscriber of ``/feedback/joint`` (reliable, depth 100)
@@ -162,6 +166,29 @@ class RosProbe:
         self.rclpy.shutdown()
 
 
+#: Topics no one reads during the run before their first message is timed.
+FIRSTS = (
+    "imu/chassis/refined",
+    "laser_scan/front",
+    "laser_scan/rear",
+    "feedback/odom",
+    "feedback/chassis_pose",
+)
+
+
+def first_message(robot: object, key: str, timeout: float = 30.0) -> float:
+    """Milliseconds from declaring a subscriber of ``key`` to its first sample."""
+    came = threading.Event()
+    t0 = time.perf_counter()
+    sub = robot.node.session.declare_subscriber(key, lambda _s: came.set())  # type: ignore[attr-defined]
+    try:
+        if not came.wait(timeout):
+            return float("nan")
+        return (time.perf_counter() - t0) * 1e3
+    finally:
+        sub.undeclare()
+
+
 def round_trips(robot: object, n: int) -> np.ndarray:
     out = []
     for _ in range(n):
@@ -196,6 +223,8 @@ def main() -> None:
                 cd, ch = watch(sim, front, "camera/left_eye", a.seconds)
                 rt_direct = round_trips(sim, a.calls)
                 rt_hop = round_trips(front, a.calls)
+                first_direct = np.array([first_message(sim, k) for k in FIRSTS])
+                first_hop = np.array([first_message(front, k) for k in FIRSTS])
                 if probe is not None:
                     rt_ros = probe.round_trips(a.calls)
                 load1 = os.getloadavg()
@@ -219,6 +248,11 @@ def main() -> None:
     print(
         f"- /map_manager/get_map_name round trip ({a.calls} calls): direct "
         f"{pct(rt_direct)}; through the hop {pct(rt_hop)}"
+    )
+    print(
+        f"- first message of a topic nobody read ({len(FIRSTS)} topics): direct "
+        f"median {np.median(first_direct):.0f} ms, max {np.max(first_direct):.0f} ms; "
+        f"through the hop median {np.median(first_hop):.0f} ms, max {np.max(first_hop):.0f} ms"
     )
     if probe is not None:
         with jd.lock, jh.lock, probe.joints.lock:

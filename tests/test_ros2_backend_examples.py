@@ -4,6 +4,7 @@ the stand-in robot (``rgw serve --backend ros2`` on ``rgw sim --names plain`` an
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
@@ -61,3 +62,20 @@ def test_the_readme_sdk_snippet_runs_unchanged(standin: StandIn) -> None:
     )
     assert out.returncode == 0, out.stderr
     assert "success=True" in out.stdout
+
+
+def test_rgw_echo_once_gets_a_topic_nobody_read_before(standin: StandIn) -> None:
+    """The front gateway takes a topic from ROS only while something reads it: the
+    first message of one nobody read waits for the new subscription's DDS match, and
+    ``rgw echo --once`` still prints it (its ``--timeout`` is per message)."""
+    echo = ["echo", "--once", "--jsonl", "--timeout", "30", "--connect", standin.front_locator]
+    out = subprocess.run(
+        [sys.executable, "-m", "cli.main", *echo, "/laser_scan/rear"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    scan = json.loads(out.stdout.splitlines()[0])
+    assert scan["header"]["frame_id"] and len(scan["ranges"]) > 0, scan
