@@ -21,7 +21,7 @@ from skimage.graph import MCP_Geometric
 
 from backends.navstack.costmap import ARMS_BOX, Costmap, CostmapParams
 from backends.navstack.map_store import FREE, OCCUPIED, GridMap
-from backends.navstack.navigator import HOLD_S, Navigator
+from backends.navstack.navigator import HOLD_S, LOCKSTEP_S, Navigator
 from backends.navstack.planner import GlobalPlanner, PlanError, path_length
 from backends.navstack.scan import Scan
 from backends.navstack.se2 import wrap
@@ -511,6 +511,33 @@ def test_a_stalled_control_tick_stops_the_base(nav: Nav) -> None:
     assert speed_at(w, t0 + 0.6) < 0.4 * v0, (v0, speed_at(w, t0 + 0.6))
     assert speed_at(w, t0 + 0.8) < 0.03
     assert len(navigator.holds) > holds and navigator.holds[-1] - t0 < HOLD_S + 0.05
+    assert handle.result(timeout=300).state == "reached"
+
+
+def test_an_unpaced_simulator_waits_for_a_late_control_tick(nav: Nav) -> None:
+    """Lockstep: on an unpaced simulator (``speed=0``) the robot's time does not run on
+    while the estimators' process is late with the next control tick (stopped here for
+    0.3 s of wall time, as a loaded machine starves it): the loop waits, the base is not
+    held, the goal goes on where it was. (Before, the robot's time ran 0.21 s on in
+    those 0.3 s, past HOLD_S, so the hold stopped the base; a machine that starved the
+    process often enough failed goals "no progress" or ended them 16 cm off.)"""
+    b, robot, w = nav.b, nav.robot, nav.w
+    navigator = next(p for p in nav.gw.providers if isinstance(p, Navigator))
+    eng = navigator.stack.engine
+    assert eng is not None
+    goal = (-1.5, -1.0, math.pi) if w.pose()[0] < 3.0 else (3.9, 2.0, math.pi / 2)
+    handle = robot.base.navigate_to(*goal)
+    assert sim_until(b, lambda: handle.state == "driving", 10.0), handle
+    sim_wait(b, 0.5)
+    holds, gave_up = len(navigator.holds), len(navigator.lockstep_timeouts)
+    os.kill(eng.pid, signal.SIGSTOP)
+    try:
+        time.sleep(0.3)  # wall time: what the robot's time does meanwhile is the test
+        t_cmd, t_stopped = navigator._cmd_t, b.robot.time
+    finally:
+        os.kill(eng.pid, signal.SIGCONT)
+    assert t_cmd is not None and t_stopped - t_cmd <= LOCKSTEP_S + 0.01, (t_stopped, t_cmd)
+    assert len(navigator.holds) == holds and len(navigator.lockstep_timeouts) == gave_up
     assert handle.result(timeout=300).state == "reached"
 
 

@@ -64,6 +64,15 @@ HOLD_S: Final = 0.12
 #: publication dropped on a congested link (the state class drops, docs/wire.md) is
 #: not the last word
 PATH_PERIOD_S: Final = 1.0
+#: lockstep on an unpaced simulator (``speed=0``): when the running goal's newest twist
+#: is this many of the robot's seconds old, the 1 kHz loop waits for the next control
+#: tick before it steps (as PX4's SITL lockstep waits for its controller), so that the
+#: robot's time does not run ahead of a starved estimators' process; the goal then
+#: drives as on a quiet machine. Below HOLD_S: the hold is for a loop that cannot wait
+LOCKSTEP_S: Final = 0.06
+#: wall seconds the loop waits for a tick at most; then it runs on until the next tick
+#: (a process stopped for good: the hold stops the base, the goal fails in its time)
+LOCKSTEP_WAIT_S: Final = 1.0
 #: on_done(goal_id, state, reason): state "reached", "failed" or "canceled"
 OnDone = Callable[[int, str, str], None]
 
@@ -126,6 +135,12 @@ class Navigator(Provider):
         #: the running goal's newest path and the robot's time it was last published
         self._path: tuple[int, Path] | None = None
         self._path_t = -math.inf
+        #: ticks applied (the lockstep waits for the next), and the one it gave up on
+        self._ticks = 0
+        self._gave_up = -1
+        self._tick_wake = threading.Condition()
+        #: the robot's time (s) of each lockstep wait that gave up (tests, benchmarks)
+        self.lockstep_timeouts: deque[float] = deque(maxlen=1000)
         stack.extra_nodes[NODE] = (self._start_node, self._stop_node)
         stack.on_nav = self._on_nav
 
@@ -142,6 +157,9 @@ class Navigator(Provider):
         hub.tap("/feedback/odom", self._on_odom)
         self._holder = threading.Thread(target=self._hold_base, name="nav-hold", daemon=True)
         self._holder.start()
+        on_cycle = getattr(self.base, "on_cycle", None)
+        if on_cycle is not None and getattr(self.base, "speed", None) == 0:
+            on_cycle(self._lockstep)  # unpaced: the robot's time may wait for the ticks
 
     def stop(self) -> None:
         with self._wake:
@@ -150,6 +168,8 @@ class Navigator(Provider):
             self._wake.notify_all()
         with self._hold_wake:
             self._hold_wake.notify_all()
+        with self._tick_wake:
+            self._tick_wake.notify_all()
         if self._planner is not None:
             self._planner.join(timeout=3)
         if self._holder is not None:
@@ -329,6 +349,8 @@ class Navigator(Provider):
             self._active = None
             self._cmd_t = None
             self._path = None
+        with self._tick_wake:  # a lockstep waiting for this goal's next tick goes on
+            self._tick_wake.notify_all()
         self._drive(0.0, 0.0)
         if self.status is not None and (a.finish or state != "reached"):
             self.status.finish(gid, state, reason)
@@ -358,6 +380,9 @@ class Navigator(Provider):
             self.cmd_times.append(now)
             self._cmd_t, self._held = now, False
             self._drive(vx, wz)
+            with self._tick_wake:
+                self._ticks += 1
+                self._tick_wake.notify_all()
             self.status.update(gid, state, dist, reason)
             p = self._path
             if p is not None and p[0] == gid and now - self._path_t >= PATH_PERIOD_S:
@@ -376,6 +401,25 @@ class Navigator(Provider):
             self._hold_seq += 1
             with self._hold_wake:
                 self._hold_wake.notify_all()
+
+    def _lockstep(self, plant: Any) -> None:
+        """On the loop's thread, before each step of an unpaced simulator: wait for the
+        next tick while the newest twist is LOCKSTEP_S old (a few attribute reads per
+        cycle otherwise)."""
+        t_cmd = self._cmd_t
+        if t_cmd is None or self._held or plant.time - t_cmd <= LOCKSTEP_S:
+            return
+        seen = self._ticks
+        if seen == self._gave_up:
+            return
+        with self._tick_wake:
+            got = self._tick_wake.wait_for(
+                lambda: self._ticks != seen or self._stopping or self._cmd_t is None,
+                timeout=LOCKSTEP_WAIT_S,
+            )
+        if not got:
+            self._gave_up = seen
+            self.lockstep_timeouts.append(plant.time)
 
     def _hold_base(self) -> None:
         """The hold's thread: stops the base once a tick's twist has run HOLD_S of the
