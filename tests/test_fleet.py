@@ -214,9 +214,14 @@ def test_a_client_on_router_b_commands_a_robot_on_router_a(site: FleetSite) -> N
             rate = next(e.rate for e in robot.info.endpoints if e.plain_name == "/feedback/joint")
             assert rate > 0
             msgs = _joint_samples(robot, 2.0)
-            # every sample of two seconds of the robot's time came through both routers
+            # two seconds of the robot's time came through both routers at the robot's
+            # rate (the stamps' spacing); a link of a loaded machine drops state-class
+            # samples rather than delay them (docs/wire.md): 179 of 200 Hz came in a
+            # suite run at load 14-19, 196-200 on a quieter one (docs/performance.md)
             received = (len(msgs) - 1) / _span(msgs)
-            assert received >= 0.9 * rate, (received, rate)
+            gaps = np.diff([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs])
+            assert abs(float(np.median(gaps)) - 1.0 / rate) < 1e-4, np.median(gaps)
+            assert received >= 0.75 * rate, (received, rate)
             start = robot.torso.q
             target = start + np.array([0.0, 0.05, -0.05])
             result = robot.torso.move_joint(target).result(timeout=60)

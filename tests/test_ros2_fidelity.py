@@ -74,9 +74,25 @@ def test_the_ros_default_stop_move_goal_stops_both_arms(ros: Node, stack: Any) -
     from rclpy.action import ActionClient
     from robot_interfaces.action import MoveRobot
 
+    from schemas import GoalStatusArray
+
     _, _, robot = stack
     client = ActionClient(ros, MoveRobot, "/control/move_robot_sim")
     joints = JointSamples(robot)
+    # the gateway's own record of when it accepted each goal (its clock: the robot's):
+    # the stop is timed from there, not from when this process sent it through ROS
+    # and the bridge (0.4 s more of the robot's time in a loaded suite run)
+    accepted: dict[str, float] = {}
+
+    def on_status(msg: GoalStatusArray) -> None:
+        for g in msg.status_list:
+            accepted.setdefault(g.goal_id, g.stamp.sec + 1e-9 * g.stamp.nanosec)
+
+    status = robot.node.subscribe(
+        robot.node.key(robot.resolve("/control/move_robot")[0]) + "/_action/status",
+        GoalStatusArray,
+        on_status,
+    )
     try:
         assert client.wait_for_server(timeout_sec=30)
         assert prop(robot, "SpeedRatio", str(SPEED_RATIO)).success
@@ -87,9 +103,13 @@ def test_the_ros_default_stop_move_goal_stops_both_arms(ros: Node, stack: Any) -
         assert spin_until(ros, joints.both_arms_moving, 30), joints.samples[-1:]
         stop_goal = MoveRobot.Goal(type="StopMove")
         assert stop_goal.motion_group == ""  # what a ROS client sends without thinking
-        t_stop = joints.now
+        before = set(accepted)
+        t_sent = joints.now
         stop = send(ros, client, stop_goal)
         assert stop.accepted
+        assert wait_until(lambda: bool(set(accepted) - before), 30), accepted
+        t_stop = min(accepted[g] for g in set(accepted) - before)
+        assert t_sent - 0.01 <= t_stop < t_sent + 5.0, (t_sent, t_stop)  # the robot's clock
         r = result_of(ros, stop)
         assert r.status == GoalStatus.STATUS_SUCCEEDED and r.result.success
         moved = result_of(ros, running)
@@ -97,8 +117,9 @@ def test_the_ros_default_stop_move_goal_stops_both_arms(ros: Node, stack: Any) -
         t_end = t_stop + settle_time(SPEED_RATIO)
         assert wait_until(lambda: joints.now > t_end, 60)
         took = check_arms_stopped(joints.samples, t_stop, SPEED_RATIO)
-        print(f"both arms at rest {took} s of robot time after the ROS StopMove was sent")
+        print(f"both arms at rest {took} s of robot time after the ROS StopMove was accepted")
     finally:
+        status.undeclare()  # type: ignore[no-untyped-call]  # zenoh stub
         joints.close()
         client.destroy()
         prop(robot, "SpeedRatio", "1")
