@@ -7,7 +7,10 @@ lowers the cells it passes through and raises the cell it ends in, the inverse s
 model of :mod:`.occupancy_grid`), so an obstacle the map does not have is marked when a
 beam ends on it and cleared when beams pass where it was. Returns closer than
 ``static_tolerance`` to a static obstacle are the map's walls seen again (localization
-is a few cm off) and are left to the static layer, so walls are never thickened.
+is a few cm off) and are left to the static layer, so walls are never thickened. The
+depth cameras' frames, where given (:meth:`Costmap.integrate_depth`), feed a 3D
+**voxel layer** (:mod:`.voxel_layer`, Nav2's): what it marks between the floor and the
+robot's height joins the obstacle layer, with the same tolerance.
 
 The **inflation** is computed from the union of both: ``d``, the distance of a cell to
 the nearest obstacle's face (scipy's exact Euclidean distance transform, through
@@ -35,6 +38,7 @@ from .map_store import FREE, GridMap
 from .occupancy_grid import OccupancyGrid
 from .scan import Scan
 from .se2 import Pose2, transform
+from .voxel_layer import VoxelLayer, VoxelParams
 
 #: the base's outline (its box) and the arms' at home: the robot's description's
 #: (gateway/robot/description.py), named here for the footprint's readers
@@ -84,6 +88,9 @@ class Costmap:
         self._seen = OccupancyGrid(self.resolution, max(2.0, max(h, w) * self.resolution))
         self._seen.origin = self.origin
         self.obstacles = np.zeros(self.shape, np.bool_)
+        self._scan_marks = np.zeros(self.shape, np.bool_)
+        #: the depth cameras' layer, made by the first frame
+        self.voxels: VoxelLayer | None = None
         self.version = 0
         self._inflate()
 
@@ -104,7 +111,29 @@ class Costmap:
             cut = o + (far - o) * (self.params.obstacle_max_range / r[~near])[:, None]
             self._seen.integrate(pose, cut, scan.origin, mark_ends=False)
         h, w = self.shape
-        marked = self._seen.occupied_mask()[:h, :w] & ~self._near_static
+        self._scan_marks = self._seen.occupied_mask()[:h, :w] & ~self._near_static
+        return self._update_obstacles()
+
+    def integrate_depth(
+        self,
+        origin: F64,
+        points: F64,
+        hit: NDArray[np.bool_] | None = None,
+        params: VoxelParams | None = None,
+    ) -> bool:
+        """Add one depth camera frame (:meth:`.voxel_layer.VoxelLayer.integrate`: the
+        camera's centre and its rays' points, in ``map``, 3D) to the obstacle layer;
+        True when the marked obstacles changed (the inflation is then redone)."""
+        if self.voxels is None:
+            self.voxels = VoxelLayer(self.shape, self.resolution, self.origin, params)
+        if not self.voxels.integrate(origin, points, hit):
+            return False
+        return self._update_obstacles()
+
+    def _update_obstacles(self) -> bool:
+        marked = self._scan_marks.copy()
+        if self.voxels is not None:
+            marked |= self.voxels.marked() & ~self._near_static
         if np.array_equal(marked, self.obstacles):
             return False
         self.obstacles = marked
@@ -113,6 +142,9 @@ class Costmap:
 
     def clear_obstacles(self) -> None:
         self._seen.clear()
+        self._scan_marks[:] = False
+        if self.voxels is not None:
+            self.voxels.clear()
         self.obstacles[:] = False
         self._inflate()
 
