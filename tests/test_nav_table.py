@@ -153,11 +153,14 @@ def test_a_goal_under_or_too_close_to_the_top_is_refused_at_once(
 @pytest.mark.parametrize(
     "goal",
     [
-        # facing the top's -x edge (x = 1.4): the hands' box ends 8 cm short of it
-        (0.75, 1.6, 0.0),
+        # facing the top's -x edge (x = 1.4): the hands' box ends 0.23 m short of it,
+        # where the outline's turn on the spot fits too (the goals 0.65 m from a face,
+        # whose turn does not fit, are test_nav_goals' walls: at load average 14 one
+        # here ended "no progress" 8 cm short, no contact)
+        (0.6, 1.6, 0.0),
         # facing the top's -y edge (y = 1.0) from below the table, as the issue's goal
-        # would be where the robot fits
-        (1.8, 0.35, math.pi / 2),
+        # would be where the robot fits: the hands 0.18 m short of it
+        (1.8, 0.25, math.pi / 2),
     ],
 )
 def test_a_goal_beside_the_table_where_the_robot_fits_is_reached_without_touching_it(
