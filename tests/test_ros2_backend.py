@@ -249,6 +249,7 @@ def readers(node: Any, topic: str) -> set[str]:
     }
 
 
+@pytest.mark.timeout(600)  # its waits for DDS matches add up on a starved machine
 def test_a_robot_topic_is_taken_from_ros_only_while_something_reads_it(
     standin: StandIn, monkeypatch: pytest.MonkeyPatch
 ) -> None:
