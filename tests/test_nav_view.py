@@ -30,7 +30,8 @@ from schemas import NavigationStatus, OccupancyGrid, PoseStamped, TFMessage
 from .conftest import ROOT, free_port, locator, wait_until
 from .test_view import SCRIPT, node_modules  # noqa: F401  (the npm client, installed once)
 
-pytestmark = pytest.mark.slow
+#: goals and rgw subprocesses on an unpaced simulator: minutes beside CPU hogs
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
 
 @dataclass
@@ -205,20 +206,25 @@ def test_a_foxglove_client_sees_the_map_and_the_path(
                 "FOXGLOVE_CLIENT_TIMEOUT_S": "100",
             },
         )
+        states: list[NavigationStatus] = []
+        watch = robot.subscribe("_gateway/navigation", states.append)
         try:
             assert client.stdout is not None
             first = json.loads(client.stdout.readline())  # subscribed from here on
             assert "advertised" in first, first
             assert wait_until(lambda: "_gateway/navigation/path" in view._subs, 20)
             x, y, _ = truth(robot)
-            nav = robot.base.navigate_to(x + 0.5 * (1 if x < 1.0 else -1), y, 0.0)
-            rest, _ = client.communicate(timeout=120)
+            # the goal is canceled once the client has its path: this test is the view's
+            with robot.base.navigate_to(x + 0.5 * (1 if x < 1.0 else -1), y, 0.0):
+                rest, _ = client.communicate(timeout=120)
         finally:
+            watch.close()
             if client.poll() is None:
                 client.kill()
                 client.wait()
-        assert client.returncode == 0, rest
-        nav.result(timeout=180)
+        # the goal's own account too: a goal that failed has no path to show
+        ends = [(m.state, m.reason) for m in states if m.state in ("reached", "failed")]
+        assert client.returncode == 0, (ends, rest)
     lines = [first] + [json.loads(x) for x in rest.splitlines()]
     advertised = {c["topic"]: c for c in first["advertised"]}
     assert advertised["/foxglove/map"]["schemaName"] == "foxglove.Grid"
