@@ -356,8 +356,12 @@ def test_killing_the_robots_bridge_ends_goals_and_the_front_comes_back(standin: 
             assert wait_until(lambda: nav[-1].state == "failed", timeout=30)
             t_nav = time.monotonic() - t_kill
             assert "left the robot's ROS graph" in nav[-1].reason
-            gone = availability(front)
-            assert not gone["/feedback/joint"] and not gone["/control/move_robot"]
+            # info follows the graph's next look (every 0.1 s while a node comes or goes),
+            # which may come just after the goals' own end
+            names = ("/feedback/joint", "/control/move_robot", "/map_manager/get_map_list")
+            assert wait_until(lambda: not any(availability(front)[n] for n in names), timeout=10), (
+                availability(front)
+            )
             t0 = time.monotonic()
             with pytest.raises(ServiceError) as refused:
                 front.call("/map_manager/get_map_list")
