@@ -10,7 +10,7 @@ from typing import Any
 import msgspec
 import pytest
 
-from backends.navstack.goal_status import PATH, STATUS, GoalStatus
+from backends.navstack.goal_status import END_BEATS, PATH, STATUS, GoalStatus
 from schemas import Header, NavigationStatus, PoseStamped, Time
 
 
@@ -79,8 +79,15 @@ def test_transitions_events_and_replacement() -> None:
         assert st.current.distance_remaining == 0.0
         assert st.current.goal_stamp == Time(sec=8)
         n = len(hub.published)
+        # the end is repeated END_BEATS times (a state-class sample may be dropped on
+        # the way), then the beat stops
+        deadline = time.monotonic() + 5
+        while len(hub.published) < n + END_BEATS:
+            assert time.monotonic() < deadline, "the end is not repeated"
+            time.sleep(0.01)
         time.sleep(0.1)
-        assert len(hub.published) == n, "the beat stops once the goal ends"
+        assert len(hub.published) == n + END_BEATS, "the beat stops once the end is told"
+        assert {(m.goal_id, m.state) for _, m in hub.published[n - 1 :]} == {(2, "reached")}
         c = st.begin("ctrl_pose", goal(0.0, 9), on_cancel=canceled.append)
         took: list[str] = []
         assert st.take_over(c, took.append) and not st.take_over(a, took.append)

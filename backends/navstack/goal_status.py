@@ -38,6 +38,10 @@ ENDPOINT: Final = {
     "auto_charing": "/auto_charing",
 }
 RATE_HZ: Final = 5.0
+#: beats that repeat a goal's end (reached, failed, canceled) after it is published: the
+#: state class drops a sample on a congested link rather than delay it, and a client
+#: that waits for the end must not miss the only one (1 s at RATE_HZ)
+END_BEATS: Final = 5
 #: ``_gateway/events`` codes of the three ends
 END_CODES: Final = {"reached": "goal_reached", "failed": "goal_failed", "canceled": "goal_canceled"}
 
@@ -58,6 +62,7 @@ class GoalStatus:
         self._next_id = 1
         self._status = NavigationStatus()
         self._on_cancel: Callable[[str], None] | None = None
+        self._end_beats = 0  # beats left that repeat the newest goal's end
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -77,7 +82,10 @@ class GoalStatus:
         while not self._stop.wait(self.period):
             with self._lock:
                 running = self._status.goal_id and self._status.state not in NAV_TERMINAL
-                snap = self._stamped() if running else None
+                repeat = not running and self._end_beats > 0
+                if repeat:
+                    self._end_beats -= 1
+                snap = self._stamped() if running or repeat else None
             if snap is not None:
                 self._publish(snap)
 
@@ -185,6 +193,7 @@ class GoalStatus:
                 s, state=state, reason=reason, distance_remaining=dist
             )
             self._on_cancel = None
+            self._end_beats = END_BEATS
             snap = self._stamped()
         self._publish(snap)
         self._event(snap)
