@@ -478,6 +478,19 @@ def speed_at(w: NavWatch, t: float | None = None) -> float:
         time.sleep(0.01)
 
 
+def _driving_a_long_stretch(nav: Nav) -> tuple[Navigator, Any, Any]:
+    """A goal along a long straight stretch in whichever room the base is, once it
+    drives: the navigator, its estimators' process and the goal's handle."""
+    navigator = next(p for p in nav.gw.providers if isinstance(p, Navigator))
+    eng = navigator.stack.engine
+    assert eng is not None
+    pose = nav.w.pose()
+    goal = (-1.5, -1.0, math.pi) if pose[0] < 3.0 else (3.9, 2.0, math.pi / 2)
+    handle = nav.robot.base.navigate_to(*goal)
+    assert sim_until(nav.b, lambda: handle.state == "driving", 10.0), handle
+    return navigator, eng, handle
+
+
 def test_a_stalled_control_tick_stops_the_base(nav: Nav) -> None:
     """The estimators' process stops (SIGSTOP, as a loaded machine starves it) while the
     base drives a goal at speed: the navigator's last twist runs for HOLD_S of the
@@ -485,14 +498,8 @@ def test_a_stalled_control_tick_stops_the_base(nav: Nav) -> None:
     driving (or turning) on blind until the chassis's 0.5 s watchdog; once the process
     goes on, the goal is reached. (Before, the base ran on at full speed: the turns
     overshot and the corners were passed, docs/navigation.md "Under load".)"""
-    b, robot, w = nav.b, nav.robot, nav.w
-    navigator = next(p for p in nav.gw.providers if isinstance(p, Navigator))
-    eng = navigator.stack.engine
-    assert eng is not None
-    # a long straight stretch in whichever room the base is
-    goal = (-1.5, -1.0, math.pi) if w.pose()[0] < 3.0 else (3.9, 2.0, math.pi / 2)
-    handle = robot.base.navigate_to(*goal)
-    assert sim_until(b, lambda: handle.state == "driving", 10.0), handle
+    b, w = nav.b, nav.w
+    navigator, eng, handle = _driving_a_long_stretch(nav)
     t_end = b.robot.time + 20.0
     while speed_at(w) < 0.3:
         assert b.robot.time < t_end, "the base never drove at 0.3 m/s"
@@ -521,13 +528,8 @@ def test_an_unpaced_simulator_waits_for_a_late_control_tick(nav: Nav) -> None:
     held, the goal goes on where it was. (Before, the robot's time ran 0.21 s on in
     those 0.3 s, past HOLD_S, so the hold stopped the base; a machine that starved the
     process often enough failed goals "no progress" or ended them 16 cm off.)"""
-    b, robot, w = nav.b, nav.robot, nav.w
-    navigator = next(p for p in nav.gw.providers if isinstance(p, Navigator))
-    eng = navigator.stack.engine
-    assert eng is not None
-    goal = (-1.5, -1.0, math.pi) if w.pose()[0] < 3.0 else (3.9, 2.0, math.pi / 2)
-    handle = robot.base.navigate_to(*goal)
-    assert sim_until(b, lambda: handle.state == "driving", 10.0), handle
+    b = nav.b
+    navigator, eng, handle = _driving_a_long_stretch(nav)
     sim_wait(b, 0.5)
     holds, gave_up = len(navigator.holds), len(navigator.lockstep_timeouts)
     os.kill(eng.pid, signal.SIGSTOP)
